@@ -72,7 +72,9 @@ def estimate(points_base, points_cam=None, method: str = DEFAULT_METHOD, **optio
             dlt=result,
         )
     if points_cam is None:
-        raise ValueError(f"{method}: needs camera-frame points (points_cam, or a 'camera' entry in every pair)")
+        raise ValueError(
+            f"{method}: needs camera-frame points (points_cam, or a 'camera' entry in every pair)"
+        )
     if method == "regression":
         return estimate_regression(points_base, points_cam, **options)
     if method == "regression-orthonormal":

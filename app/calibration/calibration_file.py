@@ -98,7 +98,9 @@ def read_calibration(path=DEFAULT_PATH) -> CalibrationRecord:
     """Read and check a calibration file; raises ValueError naming the missing or bad key."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"{path}: no calibration file (run `graspdemo calibrate --points FILE --out {path}`)")
+        raise ValueError(
+            f"{path}: no calibration file (run `graspdemo calibrate --points FILE --out {path}`)"
+        )
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
@@ -109,7 +111,10 @@ def read_calibration(path=DEFAULT_PATH) -> CalibrationRecord:
     if missing:
         raise ValueError(f"{path}: missing key(s) {', '.join(missing)}; required: {', '.join(REQUIRED_KEYS)}")
     if data.get("format", FORMAT) != FORMAT or data.get("version", VERSION) != VERSION:
-        raise ValueError(f"{path}: expected format {FORMAT!r} version {VERSION}, got {data.get('format')!r} {data.get('version')}")
+        raise ValueError(
+            f"{path}: expected format {FORMAT!r} version {VERSION}, "
+            f"got {data.get('format')!r} {data.get('version')}"
+        )
     T_cam_base = _matrix(data, "T_cam_base", path)
     T_base_cam = _matrix(data, "T_base_cam", path)
     err = np.abs(T_base_cam @ T_cam_base - np.eye(4)).max()

@@ -39,7 +39,13 @@ def project(P: np.ndarray, points_base: np.ndarray) -> np.ndarray:
 def estimate_dlt(points_base, pixels) -> DLTResult:
     """Fit K, R, t from N >= 6 non-coplanar robot-frame points (N, 3) [m] and their pixels (N, 2) [px]."""
     base, px = check_pairs(
-        points_base, pixels, "dlt", min_points=MIN_POINTS, allow_coplanar=False, other_name="pixels", other_width=2
+        points_base,
+        pixels,
+        "dlt",
+        min_points=MIN_POINTS,
+        allow_coplanar=False,
+        other_name="pixels",
+        other_width=2,
     )
     n = base.shape[0]
     N3 = _similarity(base)
@@ -55,7 +61,9 @@ def estimate_dlt(points_base, pixels) -> DLTResult:
     M[0::2], M[1::2] = a_x, a_y  # eq. 8
     _, s, Vt = np.linalg.svd(M)  # eq. 11
     if s.size >= 11 and s[10] <= s[0] * 1e-12:
-        raise ValueError("dlt: the pairs leave the camera matrix undetermined (M has a null space of dim > 1)")
+        raise ValueError(
+            "dlt: the pairs leave the camera matrix undetermined (M has a null space of dim > 1)"
+        )
     P = np.linalg.inv(N2) @ Vt[-1].reshape(3, 4) @ N3
 
     # The SVD fixes P up to sign; K R has positive determinant for a camera looking at the points.

@@ -27,7 +27,8 @@ CSV_COLUMNS = {
 
 @dataclass(frozen=True)
 class PairSet:
-    """Paired measurements: points_base (N, 3) [m]; points_cam (N, 3) [m] or None; pixels (N, 2) [px] or None."""
+    """Paired measurements: points_base (N, 3) [m]; points_cam (N, 3) [m] or None; pixels (N, 2) [px]
+    or None; source names the file they came from."""
 
     points_base: np.ndarray
     points_cam: np.ndarray | None
@@ -72,7 +73,9 @@ def _assemble(columns: dict[str, list], source: str) -> PairSet:
         have = [row is not None for row in columns[kind]]
         if any(have) and not all(have):
             missing = have.index(False)
-            raise ValueError(f"{source}: pair {missing} has no '{kind}' but others do; give it for every pair or none")
+            raise ValueError(
+                f"{source}: pair {missing} has no '{kind}' but others do; give it for every pair or none"
+            )
     if all(row is None for row in columns["camera"]) and all(row is None for row in columns["pixel"]):
         raise ValueError(f"{source}: pairs need 'camera' [x, y, z] and/or 'pixel' [u, v] beside 'robot'")
 
@@ -119,7 +122,9 @@ def _read_csv(path: Path) -> PairSet:
         known = {c for cols in CSV_COLUMNS.values() for c in cols} | set(OPTIONAL_KEYS)
         unknown = [h for h in header if h not in known]
         if unknown:
-            raise ValueError(f"{path}: unknown column(s) {', '.join(unknown)}; valid columns: {', '.join(sorted(known))}")
+            raise ValueError(
+                f"{path}: unknown column(s) {', '.join(unknown)}; valid columns: {', '.join(sorted(known))}"
+            )
         present = {}
         for kind, cols in CSV_COLUMNS.items():
             found = [c in header for c in cols]
@@ -146,7 +151,9 @@ def _read_csv(path: Path) -> PairSet:
                     try:
                         value = float(cells[c])
                     except ValueError:
-                        raise ValueError(f"{path}: line {line}, column {c}: {cells[c]!r} is not a number") from None
+                        raise ValueError(
+                            f"{path}: line {line}, column {c}: {cells[c]!r} is not a number"
+                        ) from None
                     if not math.isfinite(value):
                         raise ValueError(f"{path}: line {line}, column {c}: non-finite value {cells[c]!r}")
                     values.append(value)

@@ -79,7 +79,11 @@ def estimate_umeyama_ransac(
     T_cam_base = fit_rigid(base[mask], cam[mask])
     for _ in range(MAX_REFITS):
         new_mask = point_residuals_mm(T_cam_base, base, cam) <= threshold_mm
-        if np.array_equal(new_mask, mask) or new_mask.sum() < 3 or spread_ratios(base[new_mask])[1] < DEGENERACY_RTOL:
+        if (
+            np.array_equal(new_mask, mask)
+            or new_mask.sum() < 3
+            or spread_ratios(base[new_mask])[1] < DEGENERACY_RTOL
+        ):
             break
         mask = new_mask
         T_cam_base = fit_rigid(base[mask], cam[mask])

@@ -22,7 +22,9 @@ from app.spatial import invert_transform, nearest_rotation
 MIN_POINTS = 4  # p0 plus three difference vectors u, g, e
 
 
-def estimate_regression(points_base, points_cam, *, orthonormal: bool = False, anchor: int = 0) -> Calibration:
+def estimate_regression(
+    points_base, points_cam, *, orthonormal: bool = False, anchor: int = 0
+) -> Calibration:
     """Fit T_cam_base by the paper's regression.
 
     points_base, points_cam: (N, 3) [m], N >= 4, not coplanar. ``anchor`` is the index of p0, the
@@ -40,7 +42,9 @@ def estimate_regression(points_base, points_cam, *, orthonormal: bool = False, a
     Y = cam[rest] - cam[anchor]  # rows a u, a g, a e, ...
     zero = np.flatnonzero(np.linalg.norm(Y, axis=1) == 0.0)
     if zero.size:
-        raise ValueError(f"{method}: points_cam[{np.flatnonzero(rest)[zero[0]]}] coincides with p0 (anchor {anchor})")
+        raise ValueError(
+            f"{method}: points_cam[{np.flatnonzero(rest)[zero[0]]}] coincides with p0 (anchor {anchor})"
+        )
     # Eq. 25's (X^T X)^-1 X^T Y, solved without squaring X's condition number.
     beta, *_ = np.linalg.lstsq(X, Y[:, :2], rcond=None)
     i_r, j_r = beta[:, 0], beta[:, 1]

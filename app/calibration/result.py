@@ -83,7 +83,9 @@ class Calibration:
     def __post_init__(self) -> None:
         for name in ("T_cam_base", "T_base_cam", "residuals_mm"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
-        inliers = np.ones(self.residuals_mm.shape, bool) if self.inliers is None else np.array(self.inliers, bool)
+        inliers = (
+            np.ones(self.residuals_mm.shape, bool) if self.inliers is None else np.array(self.inliers, bool)
+        )
         inliers.setflags(write=False)
         object.__setattr__(self, "inliers", inliers)
 

@@ -77,7 +77,8 @@ def check_pairs(
     other = as_array(points_other, other_name, other_width)
     if base.shape[0] != other.shape[0]:
         raise ValueError(
-            f"{method}: points_base and {other_name} have different lengths ({base.shape[0]} vs {other.shape[0]})"
+            f"{method}: points_base and {other_name} have different lengths "
+            f"({base.shape[0]} vs {other.shape[0]})"
         )
     if base.shape[0] < min_points:
         raise ValueError(f"{method}: needs at least {min_points} point pairs, got {base.shape[0]}")
