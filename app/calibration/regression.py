@@ -22,6 +22,32 @@ from app.spatial import invert_transform, nearest_rotation
 MIN_POINTS = 4  # p0 plus three difference vectors u, g, e
 
 
+def _check_anchor(anchor: int, n: int, method: str) -> int:
+    if isinstance(anchor, bool) or not isinstance(anchor, int | np.integer):
+        raise ValueError(f"{method}: anchor must be a point index (int), got {anchor!r}")
+    if not -n <= anchor < n:
+        raise ValueError(f"{method}: anchor index {anchor} is out of range for {n} points")
+    return int(anchor) % n
+
+
+def regression_axes(base: np.ndarray, cam: np.ndarray, anchor: int = 0, method: str = "regression"):
+    """The linear model of eqs. 20-25 for validated (N, 3) points [m].
+
+    Returns X (N-1, 3) rows b p_k - b p0, Y (N-1, 3) rows a p_k - a p0 (columns 0 and 1 are the
+    left sides of eqs. 20 and 21), and the least-squares b i_r, b j_r (3,) of eq. 25.
+    """
+    rest = np.arange(base.shape[0]) != anchor
+    X = base[rest] - base[anchor]
+    Y = cam[rest] - cam[anchor]
+    zero = np.flatnonzero(np.linalg.norm(Y, axis=1) == 0.0)
+    if zero.size:
+        k = np.flatnonzero(rest)[zero[0]]
+        raise ValueError(f"{method}: points_cam[{k}] coincides with p0 (anchor {anchor})")
+    # Eq. 25's (X^T X)^-1 X^T Y, solved without squaring X's condition number.
+    beta, *_ = np.linalg.lstsq(X, Y[:, :2], rcond=None)
+    return X, Y, beta[:, 0], beta[:, 1]
+
+
 def estimate_regression(
     points_base, points_cam, *, orthonormal: bool = False, anchor: int = 0
 ) -> Calibration:
@@ -33,21 +59,8 @@ def estimate_regression(
     """
     method = "regression-orthonormal" if orthonormal else "regression"
     base, cam = check_pairs(points_base, points_cam, method, min_points=MIN_POINTS, allow_coplanar=False)
-    n = base.shape[0]
-    if not -n <= anchor < n:
-        raise ValueError(f"{method}: anchor index {anchor} is out of range for {n} points")
-    anchor %= n
-    rest = np.arange(n) != anchor
-    X = base[rest] - base[anchor]  # rows b u, b g, b e, ...
-    Y = cam[rest] - cam[anchor]  # rows a u, a g, a e, ...
-    zero = np.flatnonzero(np.linalg.norm(Y, axis=1) == 0.0)
-    if zero.size:
-        raise ValueError(
-            f"{method}: points_cam[{np.flatnonzero(rest)[zero[0]]}] coincides with p0 (anchor {anchor})"
-        )
-    # Eq. 25's (X^T X)^-1 X^T Y, solved without squaring X's condition number.
-    beta, *_ = np.linalg.lstsq(X, Y[:, :2], rcond=None)
-    i_r, j_r = beta[:, 0], beta[:, 1]
+    anchor = _check_anchor(anchor, base.shape[0], method)
+    _, _, i_r, j_r = regression_axes(base, cam, anchor, method)
     R_base_r = np.column_stack([i_r, j_r, np.cross(i_r, j_r)])
     if orthonormal:
         R_base_r = nearest_rotation(R_base_r)
