@@ -64,7 +64,7 @@ def _capsule(start: np.ndarray, end: np.ndarray, radius: float, colour: str, col
     T = np.eye(4)
     T[:3, :3] = _z_to(vec)
     T[:3, 3] = 0.5 * (start + end)
-    geom = f'<geometry><capsule radius="{radius!r}" length="{length!r}"/></geometry>'
+    geom = f'<geometry><capsule radius="{float(radius)!r}" length="{float(length)!r}"/></geometry>'
     out = f'<visual>{_origin(T)}{geom}<material name="{colour}"/></visual>'
     if collision:
         out += f"<collision>{_origin(T)}{geom}</collision>"
@@ -84,8 +84,8 @@ def _box(center, size, colour: str, collision: bool = True, contact: str = "") -
 def _box_inertial(mass: float, center, size) -> str:
     x, y, z = (max(s, 0.02) for s in size)
     ixx, iyy, izz = (mass / 12.0 * (y * y + z * z), mass / 12.0 * (x * x + z * z), mass / 12.0 * (x * x + y * y))
-    return (f'<inertial><origin xyz="{_fmt(center)}" rpy="0 0 0"/><mass value="{mass!r}"/>'
-            f'<inertia ixx="{ixx!r}" ixy="0" ixz="0" iyy="{iyy!r}" iyz="0" izz="{izz!r}"/></inertial>')
+    return (f'<inertial><origin xyz="{_fmt(center)}" rpy="0 0 0"/><mass value="{float(mass)!r}"/>'
+            f'<inertia ixx="{float(ixx)!r}" ixy="0" ixz="0" iyy="{float(iyy)!r}" iyz="0" izz="{float(izz)!r}"/></inertial>')
 
 
 def _link_geometry(points: list[np.ndarray], radius: float, colour: str) -> tuple[str, np.ndarray, np.ndarray]:
@@ -115,9 +115,9 @@ def build_urdf(table: DHTable, gripper: GripperSpec = GRIPPER) -> str:
     ped[:3, 3] = [j1[0], j1[1], pedestal_h / 2]
     out.append(
         '<link name="pedestal">'
-        f'<visual>{_origin(ped)}<geometry><cylinder radius="0.32" length="{pedestal_h!r}"/></geometry>'
+        f'<visual>{_origin(ped)}<geometry><cylinder radius="0.32" length="{float(pedestal_h)!r}"/></geometry>'
         f'<material name="dark"/></visual>'
-        f'<collision>{_origin(ped)}<geometry><cylinder radius="0.32" length="{pedestal_h!r}"/></geometry></collision>'
+        f'<collision>{_origin(ped)}<geometry><cylinder radius="0.32" length="{float(pedestal_h)!r}"/></geometry></collision>'
         + _box_inertial(300.0, ped[:3, 3], (0.64, 0.64, pedestal_h)) + "</link>")
     out.append('<joint name="pedestal_mount" type="fixed"><parent link="base_link"/><child link="pedestal"/>'
                '<origin xyz="0 0 0" rpy="0 0 0"/></joint>')
@@ -131,8 +131,8 @@ def build_urdf(table: DHTable, gripper: GripperSpec = GRIPPER) -> str:
         out.append(
             f'<joint name="{joint.name}" type="revolute"><parent link="{parent}"/><child link="{link}"/>'
             f"{_origin(chain.fixed[i])}<axis xyz=\"0 0 1\"/>"
-            f'<limit lower="{joint.lower!r}" upper="{joint.upper!r}" velocity="{joint.velocity!r}" '
-            f'effort="{joint.effort!r}"/><dynamics damping="0.0" friction="0.0"/></joint>')
+            f'<limit lower="{float(joint.lower)!r}" upper="{float(joint.upper)!r}" velocity="{float(joint.velocity)!r}" '
+            f'effort="{float(joint.effort)!r}"/><dynamics damping="0.0" friction="0.0"/></joint>')
         parent = link
     last = table.joints[-1]
     flange_T = dh_matrix(0.0, last.d, last.a, last.alpha)
@@ -164,13 +164,13 @@ def _gripper_xml(g: GripperSpec) -> str:
                      + _box_inertial(g.finger_mass, centre, g.finger_size) + "</link>")
         parts.append(
             f'<joint name="finger_{side}_joint" type="prismatic"><parent link="palm"/>'
-            f'<child link="finger_{side}"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 {sign!r} 0"/>'
-            f'<limit lower="0.0" upper="{g.finger_travel!r}" velocity="{g.finger_velocity!r}" '
-            f'effort="{g.finger_force!r}"/></joint>')
+            f'<child link="finger_{side}"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 {float(sign)!r} 0"/>'
+            f'<limit lower="0.0" upper="{float(g.finger_travel)!r}" velocity="{float(g.finger_velocity)!r}" '
+            f'effort="{float(g.finger_force)!r}"/></joint>')
     # A tiny inertia: PyBullet would otherwise give the TCP frame a default mass of 1 kg.
     parts.append('<link name="tcp">' + _box_inertial(1e-3, (0, 0, 0), (0.01, 0.01, 0.01)) + "</link>")
     parts.append(f'<joint name="tcp_mount" type="fixed"><parent link="flange"/><child link="tcp"/>'
-                 f'<origin xyz="0 0 {g.tcp_depth!r}" rpy="0 0 0"/></joint>')
+                 f'<origin xyz="0 0 {float(g.tcp_depth)!r}" rpy="0 0 0"/></joint>')
     return "\n".join(parts)
 
 

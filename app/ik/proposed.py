@@ -1,0 +1,74 @@
+"""The paper's proposed IK: Newton-Raphson on eq. 38 with derivative-matrix Jacobians (eqs. 37-43).
+
+X_{i+1} = X_i - J^+ F(X_i), F = [t_d - t_n ; -1 + n_n.n_d ; -1 + o_n.o_d ; -1 + a_n.a_d]. Each
+column of J comes from the forward-kinematics product with one joint's matrix replaced by its
+derivative (eq. 43), exactly as the paper builds it.
+
+Measured limitation (see docs/ik.md): the dot-product rows of F change only to second order
+near the root (|n.n_d - 1| ~ theta^2 / 2), so their Jacobian rows vanish there and Newton
+converges only linearly in orientation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.ik.inputs import check_count, check_seed, check_target
+from app.ik.result import IKResult, converged, make_result
+from app.spatial import paper_error_vector, paper_metric
+
+DEFAULT_TOLERANCE = 1e-5
+
+
+def joint_motion_derivative(chain, i: int, qi: float) -> np.ndarray:
+    """d M_i / d q_i, (4, 4): M_i [k]^ for a revolute joint, [[0, k], [0, 0]] for a prismatic one."""
+    D = np.zeros((4, 4))
+    k = chain.axes[i]
+    if chain.joint_types[i] == 0:
+        M = chain.joint_motion(i, qi)
+        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        D[:3, :3] = M[:3, :3] @ K
+    else:
+        D[:3, 3] = k
+    return D
+
+
+def forward_derivatives(chain, q) -> np.ndarray:
+    """d T_base_tip / d q_i for every joint, (n, 4, 4), by the substitution of eq. 43."""
+    n = chain.dof
+    motions = [chain.joint_motion(i, q[i]) for i in range(n)]
+    out = np.empty((n, 4, 4))
+    for i in range(n):
+        T = chain.fixed[0].copy()
+        for j in range(n):
+            M = joint_motion_derivative(chain, j, q[j]) if j == i else motions[j]
+            T = T @ M @ chain.fixed[j + 1]
+        out[i] = T
+    return out
+
+
+def paper_jacobian(chain, q, T_target: np.ndarray) -> np.ndarray:
+    """dF/dq of eq. 38, (6, n): -dt/dq on top, (dn/dq . n_d, do/dq . o_d, da/dq . a_d) below (eqs. 40-41)."""
+    dT = forward_derivatives(chain, q)
+    J = np.empty((6, chain.dof))
+    J[:3] = -dT[:, :3, 3].T
+    J[3:] = np.einsum("nij,ij->jn", dT[:, :3, :3], T_target[:3, :3])
+    return J
+
+
+def solve_proposed(chain, T_target, seed=None, max_iterations: int = 100,
+                   tolerance: float = DEFAULT_TOLERANCE, history: list | None = None) -> IKResult:
+    """Newton-Raphson iterations of eq. 37 until position and angle errors are <= tolerance."""
+    T_target = check_target(T_target)
+    q = check_seed(chain, seed).copy()
+    max_iterations = check_count(max_iterations, "max_iterations", 0)
+    it = 0
+    for it in range(1, max_iterations + 1):
+        T = chain.forward(q)
+        if converged(T_target, T, tolerance):
+            it -= 1
+            break
+        q = q - np.linalg.pinv(paper_jacobian(chain, q, T_target)) @ paper_error_vector(T_target, T)
+        if history is not None:
+            history.append(paper_metric(T_target, chain.forward(q)))
+    return make_result("proposed", chain, T_target, q, it, tolerance, tolerance)

@@ -1,0 +1,111 @@
+"""One owner for a PyBullet connection: DIRECT mode, a client id on every call, closed on exit.
+
+Two clients in one process are independent physics servers; nothing here touches PyBullet's
+implicit default client.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+class BulletClient:
+    """A headless PyBullet physics server, opened and closed as a context manager.
+
+    >>> with BulletClient() as sim:
+    ...     body = sim.load_urdf("assets/urdf/irb4600.urdf", fixed_base=True)
+    """
+
+    def __init__(self, time_step_s: float = 1.0 / 240.0, gravity_mps2: float = -9.81):
+        import pybullet
+        import pybullet_data
+
+        self.p = pybullet
+        self.id = pybullet.connect(pybullet.DIRECT)
+        if self.id < 0:
+            raise RuntimeError("pybullet: could not open a DIRECT connection")
+        self.time_step_s = time_step_s
+        pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.id)
+        pybullet.setTimeStep(time_step_s, physicsClientId=self.id)
+        pybullet.setGravity(0.0, 0.0, gravity_mps2, physicsClientId=self.id)
+        pybullet.setRealTimeSimulation(0, physicsClientId=self.id)
+        pybullet.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=self.id)
+
+    # -- lifetime -------------------------------------------------------------------------
+    def close(self) -> None:
+        if self.id is not None and self.id >= 0:
+            if self.p.isConnected(physicsClientId=self.id):
+                self.p.disconnect(physicsClientId=self.id)
+            self.id = None
+
+    def __enter__(self) -> BulletClient:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def connected(self) -> bool:
+        return self.id is not None and bool(self.p.isConnected(physicsClientId=self.id))
+
+    # -- bodies and joints ----------------------------------------------------------------
+    def load_urdf(self, path: str | Path, base_position=(0.0, 0.0, 0.0), base_orientation=(0.0, 0.0, 0.0, 1.0),
+                  fixed_base: bool = False, flags: int = 0) -> int:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"urdf: file not found: {path}")
+        return self.p.loadURDF(str(path), list(base_position), list(base_orientation), useFixedBase=fixed_base,
+                               flags=flags, physicsClientId=self.id)
+
+    def joint_indices(self, body: int) -> dict[str, int]:
+        """Joint name -> joint index (PyBullet's joint index equals its child link index)."""
+        n = self.p.getNumJoints(body, physicsClientId=self.id)
+        return {self.p.getJointInfo(body, j, physicsClientId=self.id)[1].decode(): j for j in range(n)}
+
+    def movable_joint_indices(self, body: int) -> list[int]:
+        n = self.p.getNumJoints(body, physicsClientId=self.id)
+        return [j for j in range(n)
+                if self.p.getJointInfo(body, j, physicsClientId=self.id)[2] != self.p.JOINT_FIXED]
+
+    def link_index(self, body: int, link_name: str) -> int:
+        n = self.p.getNumJoints(body, physicsClientId=self.id)
+        names = {}
+        for j in range(n):
+            names[self.p.getJointInfo(body, j, physicsClientId=self.id)[12].decode()] = j
+        base = self.p.getBodyInfo(body, physicsClientId=self.id)[0].decode()
+        if link_name == base:
+            return -1
+        if link_name not in names:
+            raise ValueError(f"link: unknown name {link_name!r}; links are {[base, *names]}")
+        return names[link_name]
+
+    def set_joint_positions(self, body: int, joint_ids, q) -> None:
+        """Teleport joints (no dynamics): for kinematic checks and initial states."""
+        for j, v in zip(joint_ids, q):
+            self.p.resetJointState(body, j, float(v), physicsClientId=self.id)
+
+    def link_pose(self, body: int, link: int) -> np.ndarray:
+        """World pose (4, 4) of a link's URDF frame (not its centre of mass)."""
+        if link == -1:
+            pos, quat = self.p.getBasePositionAndOrientation(body, physicsClientId=self.id)
+        else:
+            state = self.p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=self.id)
+            pos, quat = state[4], state[5]
+        T = np.eye(4)
+        T[:3, :3] = np.array(self.p.getMatrixFromQuaternion(quat, physicsClientId=self.id)).reshape(3, 3)
+        T[:3, 3] = pos
+        return T
+
+    def matrix_to_quaternion(self, R: np.ndarray) -> list[float]:
+        """(3, 3) rotation -> xyzw quaternion (PyBullet's order)."""
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_matrix(np.asarray(R)).as_quat().tolist()
+
+    def inverse_kinematics(self, body: int, link: int, position, quaternion, lower, upper, ranges, rest,
+                           iterations: int = 100, threshold: float = 1e-12) -> tuple[float, ...]:
+        return self.p.calculateInverseKinematics(
+            body, link, position, quaternion, lowerLimits=lower, upperLimits=upper, jointRanges=ranges,
+            restPoses=rest, maxNumIterations=iterations, residualThreshold=threshold, physicsClientId=self.id)
