@@ -112,40 +112,54 @@ def random_camera(rng: np.random.Generator) -> np.ndarray:
     return invert_transform(T_base_cam)
 
 
-def make_trial(rng: np.random.Generator, n: int, sigma_mm: float, outliers: bool) -> dict:
-    """One synthetic data set: truth, noisy camera points, pixels, held-out points, outlier mask."""
+def make_trial(rng: np.random.Generator, n: int, sigma_mm: float) -> dict:
+    """One synthetic data set without outliers: truth, noisy camera points, pixels, held-out points."""
     T_cam_base = random_camera(rng)
     base = workspace_points(rng, n)
     cam_true = base @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
     if cam_true[:, 2].min() <= 0.1:
         raise RuntimeError("benchmark geometry put a point behind the camera")
     sigma = sigma_mm / 1000.0
-    cam = cam_true + rng.normal(0.0, sigma, cam_true.shape)
-    px_source = cam_true.copy()
-    is_outlier = np.zeros(n, bool)
-    if outliers:
-        k = max(1, round(OUTLIER_FRACTION * n))
-        idx = rng.choice(n, size=k, replace=False)
-        d = rng.normal(size=(k, 3))
-        shift = OUTLIER_MM / 1000.0 * d / np.linalg.norm(d, axis=1, keepdims=True)
-        cam[idx] += shift
-        px_source[idx] += shift
-        is_outlier[idx] = True
-    h = px_source @ K_BENCH.T
-    pixels = h[:, :2] / h[:, 2:3]
-    sigma_px = K_BENCH[0, 0] * sigma / px_source[:, 2]
-    pixels = pixels + rng.normal(size=pixels.shape) * sigma_px[:, None]
+    cam_noise = rng.normal(0.0, sigma, cam_true.shape)
+    # Pixel noise in units of the lateral-equivalent sigma (fx * sigma / z) per axis.
+    px_noise = rng.normal(size=(n, 2))
     held_base = workspace_points(rng, N_HELDOUT)
-    held_cam = held_base @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
-    return {
+    trial = {
         "T_cam_base": T_cam_base,
         "points_base": base,
-        "points_cam": cam,
-        "pixels": pixels,
-        "is_outlier": is_outlier,
+        "cam_true": cam_true,
+        "cam_noise": cam_noise,
+        "px_noise": px_noise,
+        "sigma": sigma,
+        "is_outlier": np.zeros(n, bool),
         "held_base": held_base,
-        "held_cam": held_cam,
+        "held_cam": held_base @ T_cam_base[:3, :3].T + T_cam_base[:3, 3],
     }
+    return _measurements(trial, np.zeros((n, 3)))
+
+
+def _measurements(trial: dict, shift: np.ndarray) -> dict:
+    """Fill in points_cam and pixels for camera points displaced by ``shift`` (N, 3) [m]."""
+    moved = trial["cam_true"] + shift
+    h = moved @ K_BENCH.T
+    sigma_px = K_BENCH[0, 0] * trial["sigma"] / moved[:, 2]
+    trial["points_cam"] = moved + trial["cam_noise"]
+    trial["pixels"] = h[:, :2] / h[:, 2:3] + trial["px_noise"] * sigma_px[:, None]
+    return trial
+
+
+def with_outliers(trial: dict, rng: np.random.Generator) -> dict:
+    """The same trial with max(1, round(10 % of N)) camera points moved OUTLIER_MM in random directions."""
+    n = trial["points_base"].shape[0]
+    k = max(1, round(OUTLIER_FRACTION * n))
+    idx = rng.choice(n, size=k, replace=False)
+    d = rng.normal(size=(k, 3))
+    shift = np.zeros((n, 3))
+    shift[idx] = OUTLIER_MM / 1000.0 * d / np.linalg.norm(d, axis=1, keepdims=True)
+    out = dict(trial)
+    out["is_outlier"] = np.zeros(n, bool)
+    out["is_outlier"][idx] = True
+    return _measurements(out, shift)
 
 
 # --- methods ---------------------------------------------------------------------------------
@@ -237,28 +251,31 @@ def summarise(samples: np.ndarray) -> dict:
 
 
 def run_cells(methods, externals, sizes, noises, trials, seed, progress) -> list[dict]:
+    """Each (N, sigma) cell runs ``trials`` data sets twice: as drawn and with outliers added, so
+    the two cases differ only by the outliers (paired comparison)."""
     cells = []
-    for ci, case in enumerate(CASES):
-        for ni, n in enumerate(sizes):
-            for si, sigma in enumerate(noises):
-                # One generator per cell (seed, case, N, sigma): cells are independent and repeatable.
-                rng = np.random.default_rng([seed, ci, ni, si])
-                samples = {m: np.full((trials, len(FIELDS)), np.nan) for m in methods}
-                seconds = {m: 0.0 for m in methods}
-                for t in range(trials):
-                    trial = make_trial(rng, n, sigma, case == "outliers")
+    for ni, n in enumerate(sizes):
+        for si, sigma in enumerate(noises):
+            # One generator per cell (seed, N, sigma): cells are independent and repeatable.
+            rng = np.random.default_rng([seed, ni, si])
+            samples = {(c, m): np.full((trials, len(FIELDS)), np.nan) for c in CASES for m in methods}
+            seconds = {(c, m): 0.0 for c in CASES for m in methods}
+            for t in range(trials):
+                clean = make_trial(rng, n, sigma)
+                for case, trial in (("clean", clean), ("outliers", with_outliers(clean, rng))):
                     for m in methods:
                         start = time.perf_counter()
                         T = run_method(m, trial, externals, rng)
-                        seconds[m] += time.perf_counter() - start
-                        samples[m][t] = measure(T, trial)
+                        seconds[case, m] += time.perf_counter() - start
+                        samples[case, m][t] = measure(T, trial)
+            for case in CASES:
                 cell = {"case": case, "n": n, "sigma_mm": sigma, "methods": {}}
                 for m in methods:
-                    summary = summarise(samples[m])
-                    summary["time_us"] = 1e6 * seconds[m] / trials
+                    summary = summarise(samples[case, m])
+                    summary["time_us"] = 1e6 * seconds[case, m] / trials
                     cell["methods"][m] = summary
                 cells.append(cell)
-                progress(f"  {case:<8} N={n:<3} sigma={sigma:<4} mm done")
+            progress(f"  N={n:<3} sigma={sigma:<4} mm done")
     return cells
 
 
@@ -270,9 +287,8 @@ def run_p0_study(trials: int, seed: int) -> dict:
         rng = np.random.default_rng([seed, 99, wi])
         samples = {m: np.full((trials, len(FIELDS)), np.nan) for m in methods}
         for t in range(trials):
-            trial = make_trial(rng, P0_STUDY_N, 0.0, outliers=False)
+            trial = make_trial(rng, P0_STUDY_N, 0.0)
             k = 0 if where == "p0" else int(rng.integers(1, P0_STUDY_N))
-            trial["points_cam"] = trial["points_cam"].copy()
             trial["points_cam"][k] += rng.normal(0.0, P0_STUDY_SIGMA_MM / 1000.0, 3)
             for m in methods:
                 samples[m][t] = measure(run_method(m, trial, {}, rng), trial)
@@ -312,7 +328,9 @@ def evaluate_targets(cells, methods) -> dict:
         }
     head = _cell(cells, "clean", HEADLINE_N, HEADLINE_SIGMA_MM)
     if head and "umeyama" in methods:
-        ratios = {f: _med(head, DEFAULT_METHOD, f) / _med(head, "umeyama", f) for f in ("rot_deg", "trans_mm")}
+        ratios = {
+            f: _med(head, DEFAULT_METHOD, f) / _med(head, "umeyama", f) for f in ("rot_deg", "trans_mm")
+        }
         trans = _med(head, DEFAULT_METHOD, "trans_mm")
         targets["default_vs_umeyama"] = {
             "n": HEADLINE_N,
@@ -322,7 +340,9 @@ def evaluate_targets(cells, methods) -> dict:
             "translation_median_mm": trans,
             "limit_ratio": DEFAULT_VS_UMEYAMA_MAX,
             "limit_translation_mm": TRANSLATION_MEDIAN_MAX_MM,
-            "met": bool(max(ratios.values()) <= DEFAULT_VS_UMEYAMA_MAX and trans <= TRANSLATION_MEDIAN_MAX_MM),
+            "met": bool(
+                max(ratios.values()) <= DEFAULT_VS_UMEYAMA_MAX and trans <= TRANSLATION_MEDIAN_MAX_MM
+            ),
         }
     if "umeyama-ransac" in methods:
         rows = []
@@ -345,7 +365,9 @@ def evaluate_targets(cells, methods) -> dict:
                 "worst_ratio": worst_ratio,
                 "headline": headline[0] if headline else None,
                 "cells_over_limit": [
-                    (r["n"], r["sigma_mm"]) for r in rows if max(r["rot_deg"], r["trans_mm"]) > RANSAC_OUTLIER_RATIO_MAX
+                    (r["n"], r["sigma_mm"])
+                    for r in rows
+                    if max(r["rot_deg"], r["trans_mm"]) > RANSAC_OUTLIER_RATIO_MAX
                 ],
                 "met": worst_ratio <= RANSAC_OUTLIER_RATIO_MAX,
             }
@@ -463,7 +485,8 @@ def targets_text(targets: dict) -> str:
     if t:
         r = t["median_ratio"]
         lines.append(
-            f"- N={t['n']}, sigma={t['sigma_mm']:g} mm: default `{t['default_method']}` median / Umeyama median = "
+            f"- N={t['n']}, sigma={t['sigma_mm']:g} mm: default `{t['default_method']}` median / "
+            "Umeyama median = "
             f"{r['rot_deg']:.3f} (rotation), {r['trans_mm']:.3f} (translation), limit {t['limit_ratio']}; "
             f"translation median {t['translation_median_mm']:.3f} mm (limit {t['limit_translation_mm']:g}): "
             f"{'met' if t['met'] else 'NOT met'}"
@@ -472,7 +495,8 @@ def targets_text(targets: dict) -> str:
     if t:
         h = t["headline"]
         head = (
-            f"at N={h['n']}, sigma={h['sigma_mm']:g} mm: {h['rot_deg']:.3f} (rotation), {h['trans_mm']:.3f} (translation)"
+            f"at N={h['n']}, sigma={h['sigma_mm']:g} mm: {h['rot_deg']:.3f} (rotation), "
+            f"{h['trans_mm']:.3f} (translation)"
             if h
             else ""
         )
@@ -483,7 +507,9 @@ def targets_text(targets: dict) -> str:
             f"cells over the limit: {over}"
         )
         if over != "none" and h and "rot_deg_oracle" in h:
-            small = [r for r in t["ratios"] if (r["n"], r["sigma_mm"]) in set(map(tuple, t["cells_over_limit"]))]
+            small = [
+                r for r in t["ratios"] if (r["n"], r["sigma_mm"]) in set(map(tuple, t["cells_over_limit"]))
+            ]
             detail = "; ".join(
                 f"N={r['n']} sigma={r['sigma_mm']:g}: ransac {max(r['rot_deg'], r['trans_mm']):.2f}, "
                 f"oracle {max(r['rot_deg_oracle'], r['trans_mm_oracle']):.2f}"
@@ -511,17 +537,25 @@ def write_plot(cells, methods, sizes, noises, path: Path, meta: dict) -> None:
         ("clean", "size", f"no outliers, sigma = {HEADLINE_SIGMA_MM:g} mm"),
     ]
     for r, (case, axis, title) in enumerate(rows):
-        for c, (field, unit) in enumerate((("rot_deg", "rotation error [deg]"), ("trans_mm", "translation error [mm]"))):
+        for c, (field, unit) in enumerate(
+            (("rot_deg", "rotation error [deg]"), ("trans_mm", "translation error [mm]"))
+        ):
             ax = axes[r, c]
             xs = noises if axis == "noise" else sizes
             for m in plotted:
                 ys = []
                 for x in xs:
-                    cell = _cell(cells, case, HEADLINE_N, x) if axis == "noise" else _cell(cells, case, x, HEADLINE_SIGMA_MM)
+                    cell = (
+                        _cell(cells, case, HEADLINE_N, x)
+                        if axis == "noise"
+                        else _cell(cells, case, x, HEADLINE_SIGMA_MM)
+                    )
                     ys.append(_med(cell, m, field) if cell else np.nan)
                 ax.plot(range(len(xs)), ys, styles[m], label=_label(m), alpha=0.85)
             ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
-            ax.set_xlabel("camera-point noise sigma per axis [mm]" if axis == "noise" else "number of pairs N")
+            ax.set_xlabel(
+                "camera-point noise sigma per axis [mm]" if axis == "noise" else "number of pairs N"
+            )
             ax.set_yscale("log")
             ax.set_ylabel(f"median {unit}")
             ax.set_title(title, fontsize=10)
@@ -544,28 +578,28 @@ def markdown(result: dict) -> str:
     missing = "".join(f"\n- {m} unavailable: {why}" for m, why in meta["external_missing"].items())
     return f"""# Calibration benchmark
 
-Generated by `graspdemo calib-bench --docs` on {meta['date_utc']} ({meta['platform']}, {meta['cpu_count']} CPUs,
-Python {meta['python']}, numpy {meta['numpy']}, OpenCV {meta['cv2']}, Open3D {meta['open3d']}),
-{meta['trials']} trials per cell, seed {meta['seed']}, {meta['runtime_s']:.0f} s. Setup: `pipelines/calib_bench.py`
-(docstring) and docs/calibration.md.{missing}
+Generated by `graspdemo calib-bench --docs` on {meta["date_utc"]}
+({meta["platform"]}, {meta["cpu_count"]} CPUs, Python {meta["python"]}, numpy {meta["numpy"]},
+OpenCV {meta["cv2"]}, Open3D {meta["open3d"]}), {meta["trials"]} trials per cell, seed {meta["seed"]},
+{meta["runtime_s"]:.0f} s. Setup: `pipelines/calib_bench.py` (docstring) and docs/calibration.md.{missing}
 
 ![calibration benchmark](calib_bench.png)
 
 ## Targets
 
-{targets_text(result['targets'])}
+{targets_text(result["targets"])}
 
 ## Headline cell
 
-{headline_table(result['cells'], methods)}
+{headline_table(result["cells"], methods)}
 
 ## Dependence of the regression on p0
 
-{p0_table(result['p0_study'])}
+{p0_table(result["p0_study"])}
 
 ## All cells
 
-{full_tables(result['cells'], methods, sizes, noises)}
+{full_tables(result["cells"], methods, sizes, noises)}
 """
 
 
@@ -592,10 +626,15 @@ def run_bench(
     if any(not np.isfinite(s) or s < 0 for s in noises):
         raise ValueError(f"calib-bench: noise levels must be finite and >= 0 mm, got {noises}")
     log = (lambda msg: None) if (quiet or as_json) else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    externals, missing = external_estimators() if external else ({}, {m: "disabled (--no-external)" for m in EXTERNAL_METHODS})
+    externals, missing = (
+        external_estimators() if external else ({}, {m: "disabled (--no-external)" for m in EXTERNAL_METHODS})
+    )
     methods = [*OWN_METHODS, *externals, ORACLE]
     start = time.perf_counter()
-    log(f"calib-bench: {len(CASES) * len(sizes) * len(noises)} cells x {trials} trials, methods: {', '.join(methods)}")
+    log(
+        f"calib-bench: {len(CASES) * len(sizes) * len(noises)} cells x {trials} trials, "
+        f"methods: {', '.join(methods)}"
+    )
     cells = run_cells(methods, externals, sizes, noises, trials, seed, log)
     study = run_p0_study(trials, seed)
     meta = machine_info() | {
@@ -644,7 +683,8 @@ def run_bench(
         print(full_tables(cells, methods, sizes, noises))
         print("Targets")
         print(targets_text(result["targets"]))
-        print(f"\nwrote {out_dir / 'calib_bench.json'}, {out_dir / 'calib_bench.md'}, {out_dir / 'calib_bench.png'}")
+        written = ", ".join(str(out_dir / f"calib_bench.{ext}") for ext in ("json", "md", "png"))
+        print(f"\nwrote {written}")
         if docs_dir is not None:
             print(f"wrote {docs_dir / 'calib_bench.md'}, {docs_dir / 'calib_bench.png'}")
     return result

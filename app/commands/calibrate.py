@@ -1,0 +1,154 @@
+"""`graspdemo calibrate` (fit aTb from a pair file) and `graspdemo calib-bench` (compare the methods)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from app.calibration import DEFAULT_METHOD, METHODS, check_method, estimate, read_pairs, write_calibration
+from app.calibration.calibration_file import DEFAULT_PATH, calibration_to_json
+from app.calibration.ransac import DEFAULT_THRESHOLD_MM
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="camera <- robot extrinsics (aTb) from paired points; writes the calibration file",
+        description="Fit the camera <- robot-base transform from paired measurements and write the "
+        "calibration file the rest of the application reads (docs/calibration.md).",
+    )
+    p.add_argument(
+        "--points",
+        metavar="FILE",
+        help='pair file: JSON {"pairs": [{"robot": [x,y,z], "camera": [x,y,z], "pixel": [u,v]}, ...]} '
+        "in metres, or CSV with robot_x,robot_y,robot_z,camera_x,camera_y,camera_z[,u,v]",
+    )
+    p.add_argument(
+        "--method",
+        default=DEFAULT_METHOD,
+        help=f"estimator, one of {', '.join(METHODS)} (default {DEFAULT_METHOD})",
+    )
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        default=str(DEFAULT_PATH),
+        help="calibration file to write (default: %(default)s)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the text report")
+    p.add_argument(
+        "--threshold-mm",
+        type=float,
+        default=DEFAULT_THRESHOLD_MM,
+        help="umeyama-ransac inlier distance [mm] (default %(default)s)",
+    )
+    p.add_argument(
+        "--anchor", type=int, default=0, help="regression: index of the pair used as p0 (default 0)"
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="umeyama-ransac: seed of its hypothesis draws (default 0)"
+    )
+    p.add_argument(
+        "--sim", action="store_true", help="collect the pairs in the simulated cell (not built yet)"
+    )
+    p.set_defaults(func=run_calibrate)
+
+    b = sub.add_parser(
+        "calib-bench",
+        help="benchmark every calibration method on synthetic workspaces (table + plot)",
+        description="Random ground truths, N in {4,6,10,20,50}, noise sigma in {0,0.1,0.5,1,2} mm, with and "
+        "without 10%% outliers at 50 mm; every method side by side with OpenCV and Open3D references.",
+    )
+    b.add_argument("--trials", type=int, default=200, help="trials per cell (default %(default)s)")
+    b.add_argument("--seed", type=int, default=0, help="base seed (default %(default)s)")
+    b.add_argument(
+        "--sizes", type=int, nargs="+", metavar="N", help="numbers of pairs (default 4 6 10 20 50)"
+    )
+    b.add_argument(
+        "--noise", type=float, nargs="+", metavar="MM", help="noise sigmas [mm] (default 0 0.1 0.5 1 2)"
+    )
+    b.add_argument(
+        "--out-dir", default="out/calib_bench", help="where the JSON, table and PNG go (default %(default)s)"
+    )
+    b.add_argument(
+        "--docs", action="store_true", help="also write docs/calib_bench.md and docs/calib_bench.png"
+    )
+    b.add_argument("--no-external", action="store_true", help="skip the OpenCV and Open3D references")
+    b.add_argument("--json", action="store_true", help="print the full results as JSON")
+    b.set_defaults(func=run_bench_command)
+
+
+def _matrix_lines(T: np.ndarray) -> list[str]:
+    return ["  [" + "  ".join(f"{v:>12.6f}" for v in row) + " ]" for row in T]
+
+
+def method_options(args, pairs) -> dict:
+    """The keyword options ``estimate`` takes for args.method, from the CLI flags."""
+    if args.method in ("regression", "regression-orthonormal"):
+        return {"anchor": args.anchor}
+    if args.method == "umeyama-ransac":
+        return {"threshold_mm": args.threshold_mm, "rng": np.random.default_rng(args.seed)}
+    if args.method == "dlt":
+        return {"pixels": pairs.pixels}
+    return {}
+
+
+def run_calibrate(args) -> int:
+    if args.sim:
+        raise ValueError("--sim needs the simulated cell (not built yet)")
+    if not args.points:
+        raise ValueError("--points FILE is required (or --sim)")
+    check_method(args.method)
+    pairs = read_pairs(args.points)
+    options = method_options(args, pairs)
+    calibration = estimate(pairs.points_base, pairs.points_cam, method=args.method, **options)
+    recorded = {k: v for k, v in options.items() if k in ("anchor", "threshold_mm")}
+    if args.method == "umeyama-ransac":
+        recorded["seed"] = args.seed
+    out = write_calibration(args.out, calibration, pairs, options=recorded)
+
+    if args.json:
+        data = calibration_to_json(calibration, pairs, options=recorded)
+        data["n_points"] = calibration.n_points
+        data["out"] = str(out)
+        print(json.dumps(data))
+        return 0
+    c = calibration
+    print(f"calibration: {c.n_points} pairs from {pairs.source}, method {c.method}")
+    print("T_cam_base (aTb: robot-base points -> camera frame) [m]")
+    print("\n".join(_matrix_lines(c.T_cam_base)))
+    print("T_base_cam (bTa: camera-frame points -> robot base) [m]")
+    print("\n".join(_matrix_lines(c.T_base_cam)))
+    if not c.rigid:
+        R = c.T_cam_base[:3, :3]
+        err = np.abs(R.T @ R - np.eye(3)).max()
+        print(f"note: rotation block is not orthonormal (max |R^T R - I| = {err:.2e})")
+    if c.dlt is not None:
+        print("K (intrinsics) [px]")
+        print("\n".join(_matrix_lines(c.dlt.K)))
+    header = "  pair   residual [mm]" + ("   reprojection [px]" if c.dlt is not None else "") + "   used"
+    print(header)
+    for i, r in enumerate(c.residuals_mm):
+        px = f"   {c.dlt.reprojection_error_px[i]:>17.3f}" if c.dlt is not None else ""
+        print(f"  {i:>4}   {r:>13.3f}{px}   {'yes' if c.inliers[i] else 'no (outlier)'}")
+    print(f"rms {c.rms_mm:.3f} mm, max {c.max_mm:.3f} mm over {int(c.inliers.sum())}/{c.n_points} pairs used")
+    if c.dlt is not None:
+        print(f"rms reprojection {c.dlt.rms_reprojection_px:.3f} px")
+    print(f"wrote {out}")
+    return 0
+
+
+def run_bench_command(args) -> int:
+    from pipelines.calib_bench import DOCS_DIR, NOISE_MM, SIZES, run_bench
+
+    run_bench(
+        trials=args.trials,
+        seed=args.seed,
+        sizes=args.sizes or SIZES,
+        noises=args.noise if args.noise is not None else NOISE_MM,
+        out_dir=args.out_dir,
+        docs_dir=DOCS_DIR if args.docs else None,
+        external=not args.no_external,
+        as_json=args.json,
+    )
+    return 0
