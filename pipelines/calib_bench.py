@@ -410,10 +410,11 @@ def _label(m: str) -> str:
 
 def headline_table(cells, methods, n=HEADLINE_N, sigma=HEADLINE_SIGMA_MM) -> str:
     lines = [
-        f"N = {n}, sigma = {sigma:g} mm, median (p95) over the trials; held-out = median point error",
+        f"N = {n}, sigma = {sigma:g} mm, median (p95) over the trials; held-out = median error at "
+        f"{N_HELDOUT} held-out points; paper metric median; time = mean per call on this machine",
         "",
-        "| method | case | rotation [deg] | translation [mm] | held-out [mm] | paper metric |",
-        "|---|---|---|---|---|---|",
+        "| method | case | rotation [deg] | translation [mm] | held-out [mm] | paper metric | time [us] |",
+        "|---|---|---|---|---|---|---|",
     ]
     for case in CASES:
         cell = _cell(cells, case, n, sigma)
@@ -422,12 +423,13 @@ def headline_table(cells, methods, n=HEADLINE_N, sigma=HEADLINE_SIGMA_MM) -> str
         for m in methods:
             s = cell["methods"][m]
             if not s.get("trials"):
-                lines.append(f"| {_label(m)} | {case} | n/a | n/a | n/a | n/a |")
+                lines.append(f"| {_label(m)} | {case} | n/a | n/a | n/a | n/a | n/a |")
                 continue
             lines.append(
                 f"| {_label(m)} | {case} | {_fmt(s['rot_deg']['median'])} ({_fmt(s['rot_deg']['p95'])}) "
                 f"| {_fmt(s['trans_mm']['median'])} ({_fmt(s['trans_mm']['p95'])}) "
-                f"| {_fmt(s['heldout_mm']['median'])} | {_fmt(s['paper_metric']['median'])} |"
+                f"| {_fmt(s['heldout_mm']['median'])} | {_fmt(s['paper_metric']['median'])} "
+                f"| {s['time_us']:.0f} |"
             )
     return "\n".join(lines)
 
@@ -532,7 +534,7 @@ def write_plot(cells, methods, sizes, noises, path: Path, meta: dict) -> None:
     fig, axes = plt.subplots(3, 2, figsize=(11, 12))
     styles = {m: ("o-", "s--", "^-", "v-", "d-", "x:", "+:")[k % 7] for k, m in enumerate(plotted)}
     rows = [
-        ("clean", "noise", f"no outliers, N = {HEADLINE_N}"),
+        ("clean", "noise", f"no outliers, N = {HEADLINE_N} (sigma = 0: see the table)"),
         ("outliers", "noise", f"{OUTLIER_FRACTION:.0%} outliers at {OUTLIER_MM:g} mm, N = {HEADLINE_N}"),
         ("clean", "size", f"no outliers, sigma = {HEADLINE_SIGMA_MM:g} mm"),
     ]
@@ -541,7 +543,8 @@ def write_plot(cells, methods, sizes, noises, path: Path, meta: dict) -> None:
             (("rot_deg", "rotation error [deg]"), ("trans_mm", "translation error [mm]"))
         ):
             ax = axes[r, c]
-            xs = noises if axis == "noise" else sizes
+            # sigma = 0 sits at rounding level (~1e-13) and would flatten the log axis; it is in the table.
+            xs = ([x for x in noises if x > 0] or list(noises)) if axis == "noise" else sizes
             for m in plotted:
                 ys = []
                 for x in xs:
@@ -686,5 +689,6 @@ def run_bench(
         written = ", ".join(str(out_dir / f"calib_bench.{ext}") for ext in ("json", "md", "png"))
         print(f"\nwrote {written}")
         if docs_dir is not None:
-            print(f"wrote {docs_dir / 'calib_bench.md'}, {docs_dir / 'calib_bench.png'}")
+            shown = docs_dir.relative_to(REPO_ROOT) if docs_dir.is_relative_to(REPO_ROOT) else docs_dir
+            print(f"wrote {shown / 'calib_bench.md'}, {shown / 'calib_bench.png'}")
     return result

@@ -59,7 +59,7 @@ def estimate_dlt(points_base, pixels) -> DLTResult:
     a_y = np.hstack([zeros, -Xh, un[:, 1:2] * Xh])  # eq. 7
     M = np.empty((2 * n, 12))
     M[0::2], M[1::2] = a_x, a_y  # eq. 8
-    _, s, Vt = np.linalg.svd(M)  # eq. 11
+    _, s, Vt = np.linalg.svd(M, full_matrices=False)  # eq. 11
     if s.size >= 11 and s[10] <= s[0] * 1e-12:
         raise ValueError(
             "dlt: the pairs leave the camera matrix undetermined (M has a null space of dim > 1)"
