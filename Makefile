@@ -7,6 +7,11 @@ STAMP := $(VENV)/.installed
 .PHONY: demo test lint install clean
 
 $(STAMP): pyproject.toml
+	@# Open3D's wheel links against the system libusb-1.0; install it when missing (Debian, as root).
+	@ldconfig -p | grep -q libusb-1.0 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
+	  else echo "note: Open3D needs the system library libusb-1.0 (Debian: apt-get install libusb-1.0-0)"; fi; }
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 	$(BIN)/python -m pip install -e '.[dev]'

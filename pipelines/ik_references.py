@@ -51,6 +51,7 @@ class TracIKReference:
     def solve(self, T_target: np.ndarray, seed: np.ndarray) -> IKResult:
         q = self._ik.ik(T_target[:3, 3], T_target[:3, :3], seed)
         ok = q is not None
+        self.last_claimed = ok
         q = np.asarray(q, dtype=float) if ok else np.asarray(seed, dtype=float)
         # Judged on the common measures at its own epsilon, like every other solver.
         return make_result(self.name, self.chain, T_target, q, 0, self.epsilon, self.epsilon) if ok else \

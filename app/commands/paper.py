@@ -6,7 +6,8 @@ from __future__ import annotations
 def register(sub) -> None:
     p = sub.add_parser("paper", help="reproduce the paper's Table-2 (eqs. 44-47), Figure 7 and Table-3")
     p.add_argument("--table2", action="store_true", help="extrinsics from the paper's Table-2 points (eqs. 44-47)")
-    p.add_argument("--figure7", metavar="OUT.png", help="eq. 38 norm per iteration on the eq. 48 target; writes the plot")
+    p.add_argument("--figure7", metavar="OUT.png",
+                   help="eq. 38 norm per iteration on the eq. 48 target; writes the plot")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=run)
 

@@ -13,6 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.ik.inputs import check_count, check_positive
+from app.ik.production import (
+    DEFAULT_ATTEMPT_ITERATIONS,
+    DEFAULT_DAMPING,
+    DEFAULT_MAX_ITERATIONS,
+    DEFAULT_RESTARTS,
+    DEFAULT_TOLERANCE,
+)
 from app.kinematics.chain import REVOLUTE, batch_jacobian, batch_joint_frames
 from app.spatial import RIGID_TOLERANCE
 
@@ -65,10 +72,22 @@ def _errors(chain, Q: np.ndarray, T_target: np.ndarray):
     return frames, T, np.concatenate([dp, w], axis=1), np.linalg.norm(dp, axis=1), theta
 
 
+BACKENDS = ("compiled", "numpy")
+CHUNK = 2048
+
+
 def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = None,
-                tolerance: float = 1e-10, max_iterations: int = 300, attempt_iterations: int = 60,
-                damping: float = 1e-6) -> BatchIKResult:
-    """Solve IK for targets (N, 4, 4) from seeds (N, n) (default: mid-limits), vectorised."""
+                tolerance: float = DEFAULT_TOLERANCE, max_iterations: int = DEFAULT_MAX_ITERATIONS,
+                attempt_iterations: int = DEFAULT_ATTEMPT_ITERATIONS, damping: float = DEFAULT_DAMPING,
+                backend: str = "compiled", restarts: int = DEFAULT_RESTARTS) -> BatchIKResult:
+    """Solve IK for targets (N, 4, 4) from seeds (N, n) (default: mid-limits).
+
+    backend "compiled": the production kernel in one parallel compiled loop over the batch
+    (numba prange; identical per-target results to :class:`ProductionSolver`);
+    backend "numpy": every iteration is one set of vectorised array operations over the batch.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: unknown {backend!r}; valid are {list(BACKENDS)}")
     T_targets = np.asarray(T_targets, dtype=float)
     if T_targets.ndim != 3 or T_targets.shape[1:] != (4, 4):
         raise ValueError(f"targets: expected shape (N, 4, 4), got {T_targets.shape}")
@@ -91,6 +110,9 @@ def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = 
         if Q.shape != (N, n):
             raise ValueError(f"seeds: expected shape ({N}, {n}), got {Q.shape}")
     Q = _project(chain, Q)
+    if backend == "compiled":
+        return _solve_compiled(chain, T_targets, Q, rng, tolerance, max_iterations, attempt_iterations, damping,
+                               check_count(restarts, "restarts", 0))
 
     out_q = Q.copy()
     out_ok = np.zeros(N, dtype=bool)
@@ -134,7 +156,25 @@ def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = 
         f_t, T_t, e_t, p_t, a_t = _errors(chain, Q_t, T_act)
         cost_t = p_t ** 2 + a_t ** 2
         acc = cost_t < cost
-        Q[acc], frames[acc], T[acc], e[acc], pos[acc], ang[acc] = Q_t[acc], f_t[acc], T_t[acc], e_t[acc], p_t[acc], a_t[acc]
+        for dst, src in ((Q, Q_t), (frames, f_t), (T, T_t), (e, e_t), (pos, p_t), (ang, a_t)):
+            dst[acc] = src[acc]
         mu = np.where(acc, np.maximum(mu * 0.3, 1e-6), mu * 10.0)
         stall = np.where(acc & (cost_t < 0.98 * cost), 0, stall + 1)
     return BatchIKResult(out_q, out_ok, out_it, out_pos, out_ang)
+
+
+def _solve_compiled(chain, T_targets, Q, rng, tolerance, max_iterations, attempt_iterations, damping, restarts):
+    from app.ik import kernels
+
+    lo, hi = chain.sampling_limits()
+    arrays = (np.ascontiguousarray(chain.fixed), np.ascontiguousarray(chain.joint_types),
+              np.ascontiguousarray(chain.axes), np.ascontiguousarray(chain.lower), np.ascontiguousarray(chain.upper))
+    parts = []
+    for start in range(0, len(Q), CHUNK):  # chunks bound the memory of the restart seeds
+        stop = min(start + CHUNK, len(Q))
+        restart_seeds = rng.uniform(lo, hi, size=(stop - start, restarts, chain.dof))
+        parts.append(kernels.solve_many(*arrays, np.ascontiguousarray(T_targets[start:stop]),
+                                        np.ascontiguousarray(Q[start:stop]), restart_seeds, tolerance, tolerance,
+                                        max_iterations, attempt_iterations, damping))
+    q, ok, it, pos, ang = (np.concatenate([p[k] for p in parts]) for k in range(5))
+    return BatchIKResult(q, ok, it, pos, ang)

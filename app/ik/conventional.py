@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.ik.inputs import check_count, check_seed, check_target
-from app.ik.result import IKResult, converged, make_result
+from app.ik.result import IKResult, converged, make_result, wrap_revolute
 from app.spatial import paper_metric
 
 DEFAULT_TOLERANCE = 1e-5
@@ -45,4 +45,5 @@ def solve_conventional(chain, T_target, seed=None, alpha=None, max_iterations: i
         q = q + a * (np.linalg.pinv(chain.jacobian(q)) @ velocity_vector(T_target, T))
         if history is not None:
             history.append(paper_metric(T_target, chain.forward(q)))
-    return make_result("conventional", chain, T_target, q, it, tolerance, tolerance)
+    # The paper lets q run free; report the equivalent angles in [-pi, pi).
+    return make_result("conventional", chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 TWO_PI = 2.0 * math.pi
 
@@ -284,3 +284,25 @@ def solve(fixed, types, axes, lower, upper, T_target, seed, restart_seeds,
             mu = mu * 10.0
             stall += 1
             forward_frames(fixed, types, axes, q, frames, tip, M, tmp)
+
+
+@njit(cache=True, parallel=True)
+def solve_many(fixed, types, axes, lower, upper, T_targets, seeds, restart_seeds,
+               tol_position, tol_angle, max_iterations, attempt_iterations, damping):
+    """:func:`solve` over a batch of targets (N, 4, 4), one compiled loop spread over the cores."""
+    N = T_targets.shape[0]
+    n = types.shape[0]
+    Q = np.empty((N, n))
+    ok = np.zeros(N, dtype=np.bool_)
+    iterations = np.zeros(N, dtype=np.int64)
+    pos = np.empty(N)
+    ang = np.empty(N)
+    for k in prange(N):
+        q, s, it, _, p, a = solve(fixed, types, axes, lower, upper, T_targets[k], seeds[k], restart_seeds[k],
+                                  tol_position, tol_angle, max_iterations, attempt_iterations, damping)
+        Q[k] = q
+        ok[k] = s
+        iterations[k] = it
+        pos[k] = p
+        ang[k] = a
+    return Q, ok, iterations, pos, ang

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.ik.inputs import check_count, check_seed, check_target
-from app.ik.result import IKResult, converged, make_result
+from app.ik.result import IKResult, converged, make_result, wrap_revolute
 from app.spatial import paper_error_vector, paper_metric
 
 DEFAULT_TOLERANCE = 1e-5
@@ -71,4 +71,5 @@ def solve_proposed(chain, T_target, seed=None, max_iterations: int = 100,
         q = q - np.linalg.pinv(paper_jacobian(chain, q, T_target)) @ paper_error_vector(T_target, T)
         if history is not None:
             history.append(paper_metric(T_target, chain.forward(q)))
-    return make_result("proposed", chain, T_target, q, it, tolerance, tolerance)
+    # The paper lets q run free; report the equivalent angles in [-pi, pi).
+    return make_result("proposed", chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)

@@ -59,3 +59,11 @@ def converged(T_target: np.ndarray, T: np.ndarray, tolerance: float) -> bool:
     if np.linalg.norm(T_target[:3, 3] - T[:3, 3]) > tolerance:
         return False
     return angle_between(T_target[:3, :3], T[:3, :3]) <= tolerance
+
+
+def wrap_revolute(chain, q: np.ndarray) -> np.ndarray:
+    """Revolute joint values mapped into [-pi, pi): the same configuration, a readable q."""
+    q = np.array(q, dtype=float)
+    rev = chain.joint_types == 0
+    q[rev] = (q[rev] + np.pi) % (2 * np.pi) - np.pi
+    return q

@@ -13,7 +13,7 @@ from functools import lru_cache
 import numpy as np
 
 from app.ik.inputs import check_count, check_seed, check_target
-from app.ik.result import IKResult, converged, make_result
+from app.ik.result import IKResult, converged, make_result, wrap_revolute
 from app.spatial import paper_error_vector, paper_metric
 
 DEFAULT_TOLERANCE = 1e-5
@@ -72,4 +72,5 @@ def solve_symbolic(chain, T_target, seed=None, max_iterations: int = 100,
         q = q - np.linalg.pinv(J) @ paper_error_vector(T_target, T)
         if history is not None:
             history.append(paper_metric(T_target, chain.forward(q)))
-    return make_result("symbolic", chain, T_target, q, it, tolerance, tolerance)
+    # The paper lets q run free; report the equivalent angles in [-pi, pi).
+    return make_result("symbolic", chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)

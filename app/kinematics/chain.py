@@ -165,7 +165,7 @@ def batch_joint_frames(chain: Chain, Q: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 def batch_jacobian(chain: Chain, frames: np.ndarray, T_tip: np.ndarray) -> np.ndarray:
     """Vectorised geometric Jacobian: (N, 6, n) from :func:`batch_joint_frames` output."""
-    z = np.einsum("nijk,ik->nij", frames[:, :, :3, :3], chain.axes)  # (N, n, 3)
+    z = (frames[:, :, :3, :3] @ chain.axes[None, :, :, None])[..., 0]  # (N, n, 3); faster than einsum
     r = T_tip[:, None, :3, 3] - frames[:, :, :3, 3]
     revolute = (chain.joint_types == REVOLUTE)[None, :, None]
     lin = np.where(revolute, np.cross(z, r), z)

@@ -85,7 +85,8 @@ def _box_inertial(mass: float, center, size) -> str:
     x, y, z = (max(s, 0.02) for s in size)
     ixx, iyy, izz = (mass / 12.0 * (y * y + z * z), mass / 12.0 * (x * x + z * z), mass / 12.0 * (x * x + y * y))
     return (f'<inertial><origin xyz="{_fmt(center)}" rpy="0 0 0"/><mass value="{float(mass)!r}"/>'
-            f'<inertia ixx="{float(ixx)!r}" ixy="0" ixz="0" iyy="{float(iyy)!r}" iyz="0" izz="{float(izz)!r}"/></inertial>')
+            f'<inertia ixx="{float(ixx)!r}" ixy="0" ixz="0" iyy="{float(iyy)!r}" iyz="0" '
+            f'izz="{float(izz)!r}"/></inertial>')
 
 
 def _link_geometry(points: list[np.ndarray], radius: float, colour: str) -> tuple[str, np.ndarray, np.ndarray]:
@@ -117,7 +118,8 @@ def build_urdf(table: DHTable, gripper: GripperSpec = GRIPPER) -> str:
         '<link name="pedestal">'
         f'<visual>{_origin(ped)}<geometry><cylinder radius="0.32" length="{float(pedestal_h)!r}"/></geometry>'
         f'<material name="dark"/></visual>'
-        f'<collision>{_origin(ped)}<geometry><cylinder radius="0.32" length="{float(pedestal_h)!r}"/></geometry></collision>'
+        f'<collision>{_origin(ped)}<geometry><cylinder radius="0.32" length="{float(pedestal_h)!r}"/>'
+        f'</geometry></collision>'
         + _box_inertial(300.0, ped[:3, 3], (0.64, 0.64, pedestal_h)) + "</link>")
     out.append('<joint name="pedestal_mount" type="fixed"><parent link="base_link"/><child link="pedestal"/>'
                '<origin xyz="0 0 0" rpy="0 0 0"/></joint>')
@@ -131,14 +133,15 @@ def build_urdf(table: DHTable, gripper: GripperSpec = GRIPPER) -> str:
         out.append(
             f'<joint name="{joint.name}" type="revolute"><parent link="{parent}"/><child link="{link}"/>'
             f"{_origin(chain.fixed[i])}<axis xyz=\"0 0 1\"/>"
-            f'<limit lower="{float(joint.lower)!r}" upper="{float(joint.upper)!r}" velocity="{float(joint.velocity)!r}" '
+            f'<limit lower="{float(joint.lower)!r}" upper="{float(joint.upper)!r}" '
+            f'velocity="{float(joint.velocity)!r}" '
             f'effort="{float(joint.effort)!r}"/><dynamics damping="0.0" friction="0.0"/></joint>')
         parent = link
     last = table.joints[-1]
     flange_T = dh_matrix(0.0, last.d, last.a, last.alpha)
     out.append('<link name="flange">'
-               f'<visual><origin xyz="0 0 -0.01" rpy="0 0 0"/><geometry><cylinder radius="0.07" length="0.02"/>'
-               f'</geometry><material name="steel"/></visual>'
+               '<visual><origin xyz="0 0 -0.01" rpy="0 0 0"/><geometry><cylinder radius="0.07" length="0.02"/>'
+               '</geometry><material name="steel"/></visual>'
                + _box_inertial(0.5, (0, 0, -0.01), (0.14, 0.14, 0.02)) + "</link>")
     out.append(f'<joint name="flange_mount" type="fixed"><parent link="{parent}"/><child link="flange"/>'
                f"{_origin(flange_T)}</joint>")

@@ -1,0 +1,139 @@
+"""Forward kinematics and Jacobians: against PyBullet, an independent evaluation, finite differences."""
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from app.ik import kernels
+from app.ik.proposed import paper_jacobian
+from app.kinematics import chain_from_urdf, load_robot, robot_urdf
+from app.kinematics.chain import batch_jacobian, batch_joint_frames
+from app.spatial import paper_error_vector
+
+PYBULLET_TOL = 1e-6  # PyBullet reports link poses only to about 3e-7
+EXACT = 1e-12
+FD_TOL = 1e-6
+FD_STEP = 1e-6
+CONFIGS = 1000
+ROBOTS = ["irb4600", "kuka_iiwa", "franka_panda"]
+
+
+def _angle(Ra, Rb):
+    return Rotation.from_matrix(Ra.T @ Rb).magnitude()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_fk_matches_pybullet(robot, sim, rng):
+    chain = load_robot(robot)
+    urdf, base, tip = robot_urdf(robot)
+    body = sim.load_urdf(urdf, fixed_base=True)
+    joints = sim.joint_indices(body)
+    ids = [joints[n] for n in chain.joint_names]
+    tip_id = sim.link_index(body, tip)
+    worst_pos = worst_ang = 0.0
+    for q in chain.random_configurations(rng, CONFIGS):
+        sim.set_joint_positions(body, ids, q)
+        T_pb = sim.link_pose(body, tip_id)
+        T = chain.forward(q)
+        worst_pos = max(worst_pos, np.linalg.norm(T[:3, 3] - T_pb[:3, 3]))
+        worst_ang = max(worst_ang, _angle(T[:3, :3], T_pb[:3, :3]))
+    assert worst_pos <= PYBULLET_TOL and worst_ang <= PYBULLET_TOL
+
+
+def _independent_urdf_fk(path, base, tip, q):
+    """The same chain evaluated straight from the XML with scipy rotations (no shared code)."""
+    root = ET.parse(path).getroot()
+    by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
+    joints, link = [], tip
+    while link != base:
+        j = by_child[link]
+        joints.append(j)
+        link = j.find("parent").get("link")
+    T = np.eye(4)
+    k = 0
+    for j in reversed(joints):
+        o = j.find("origin")
+        xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
+        rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        A = np.eye(4)
+        A[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+        A[:3, 3] = xyz
+        T = T @ A
+        if j.get("type") != "fixed":
+            axis = np.array([float(v) for v in j.find("axis").get("xyz").split()])
+            M = np.eye(4)
+            if j.get("type") == "prismatic":
+                M[:3, 3] = axis * q[k]
+            else:
+                M[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) * q[k]).as_matrix()
+            T = T @ M
+            k += 1
+    return T
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_fk_matches_independent_evaluation(robot, rng):
+    chain = load_robot(robot)
+    urdf, base, tip = robot_urdf(robot)
+    for q in chain.random_configurations(rng, CONFIGS):
+        assert np.abs(chain.forward(q) - _independent_urdf_fk(urdf, base, tip, q)).max() <= EXACT
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_batched_and_compiled_fk_equal_reference(robot, rng):
+    chain = load_robot(robot)
+    Q = chain.random_configurations(rng, 50)
+    frames, T = batch_joint_frames(chain, Q)
+    J_batch = batch_jacobian(chain, frames, T)
+    for k, q in enumerate(Q):
+        assert np.abs(T[k] - chain.forward(q)).max() <= EXACT
+        assert np.abs(kernels.forward(chain.fixed, chain.joint_types, chain.axes, q) - T[k]).max() <= EXACT
+        assert np.abs(J_batch[k] - chain.jacobian(q)).max() <= EXACT
+
+
+def _numeric_geometric_jacobian(chain, q, h=FD_STEP):
+    J = np.empty((6, chain.dof))
+    for i in range(chain.dof):
+        dq = np.zeros(chain.dof)
+        dq[i] = h
+        Tp, Tm = chain.forward(q + dq), chain.forward(q - dq)
+        J[:3, i] = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+        J[3:, i] = Rotation.from_matrix(Tp[:3, :3] @ Tm[:3, :3].T).as_rotvec() / (2 * h)
+    return J
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_geometric_jacobian_equals_finite_differences(robot, rng):
+    chain = load_robot(robot)
+    for q in chain.random_configurations(rng, 100):
+        assert np.abs(chain.jacobian(q) - _numeric_geometric_jacobian(chain, q)).max() <= FD_TOL
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_paper_jacobian_equals_finite_differences(robot, rng):
+    chain = load_robot(robot)
+    for q, q_target in zip(chain.random_configurations(rng, 100), chain.random_configurations(rng, 100)):
+        T_d = chain.forward(q_target)
+        J_num = np.empty((6, chain.dof))
+        for i in range(chain.dof):
+            dq = np.zeros(chain.dof)
+            dq[i] = FD_STEP
+            J_num[:, i] = (paper_error_vector(T_d, chain.forward(q + dq))
+                           - paper_error_vector(T_d, chain.forward(q - dq))) / (2 * FD_STEP)
+        assert np.abs(paper_jacobian(chain, q, T_d) - J_num).max() <= FD_TOL
+
+
+def test_prismatic_joint_jacobian(rng):
+    path, _, _ = robot_urdf("irb4600")
+    chain = chain_from_urdf(path, "base_link", "finger_left")
+    lo, hi = chain.sampling_limits()
+    for q in chain.random_configurations(rng, 20):
+        assert np.abs(chain.jacobian(q) - _numeric_geometric_jacobian(chain, q)).max() <= FD_TOL
+
+
+def test_unknown_link_is_rejected():
+    path, _, _ = robot_urdf("irb4600")
+    with pytest.raises(ValueError, match="unknown tip link 'wrist'"):
+        chain_from_urdf(path, "base_link", "wrist")
