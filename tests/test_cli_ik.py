@@ -49,7 +49,8 @@ def test_ik_unreachable_exits_nonzero_with_a_result(capsys):
 
 
 def test_parse_target_rpy():
-    np.testing.assert_allclose(parse_target("0.1,0.2,0.3,0.4,0.5,0.6"), pose_to_transform([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]))
+    expected = pose_to_transform([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    np.testing.assert_allclose(parse_target("0.1,0.2,0.3,0.4,0.5,0.6"), expected)
 
 
 def test_ik_bench_writes_rows(tmp_path, capsys):
