@@ -12,6 +12,7 @@ COMMAND_MODULES = (
     "app.commands.ik",
     "app.commands.calibrate",
     "app.commands.paper",
+    "app.commands.perception",
 )
 
 
