@@ -1,0 +1,100 @@
+"""Perception pipeline: detections + metric depth + K -> object point clouds, centroids and grasps.
+
+Each detection's mask (eroded, so mixed-depth edge pixels drop out) selects depth pixels that are
+back-projected into the camera frame, cleaned with Open3D (voxel down-sampling, statistical
+outlier removal), mapped into the robot base frame with the *calibrated* T_base_cam (read from
+the calibration file, never the simulator's true pose), and summarised by a centroid, an
+oriented bounding box and a top-down grasp pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from app.grasp import GraspPose, top_down_grasp
+from app.sim.pinhole import depth_points, transform_points
+
+EROSION_PX = 2
+VOXEL_M = 0.003
+OUTLIER_NEIGHBOURS = 20
+OUTLIER_STD_RATIO = 2.0
+MIN_POINTS = 30
+
+
+@dataclass(frozen=True)
+class PerceivedObject:
+    """One detected object in the robot base frame."""
+
+    class_name: str
+    score: float
+    points_base: np.ndarray  # (N, 3) [m], cleaned
+    centroid_base: np.ndarray  # (3,) [m]
+    obb_center_base: np.ndarray  # (3,) [m]
+    obb_extent_m: np.ndarray  # (3,) [m]
+    grasp: GraspPose
+    pixels: int  # mask pixels used
+
+
+def _erode(mask: np.ndarray, pixels: int) -> np.ndarray:
+    import cv2
+
+    if pixels <= 0:
+        return mask
+    kernel = np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)
+    return cv2.erode(mask.astype(np.uint8), kernel).astype(bool)
+
+
+def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
+                 far_m: float | None = None):
+    """Cleaned Open3D point cloud (robot base frame) of one mask, and the number of mask pixels used."""
+    import open3d as o3d
+
+    mask = _erode(np.asarray(mask, dtype=bool), EROSION_PX)
+    valid = mask & np.isfinite(depth_m) & (depth_m > 0)
+    if far_m is not None:
+        valid &= depth_m < 0.999 * far_m
+    pts_cam = depth_points(K, depth_m, valid)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(transform_points(T_base_cam, pts_cam)))
+    if len(cloud.points) >= MIN_POINTS:
+        cloud = cloud.voxel_down_sample(VOXEL_M)
+    if len(cloud.points) >= MIN_POINTS:
+        cloud, _ = cloud.remove_statistical_outlier(nb_neighbors=OUTLIER_NEIGHBOURS, std_ratio=OUTLIER_STD_RATIO)
+    return cloud, int(valid.sum())
+
+
+def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray, far_m: float | None = None,
+             ply_dir: str | Path | None = None, grip_depth_m: float = 0.03) -> list[PerceivedObject]:
+    """Objects (base frame) from detections (each with ``mask``, ``class_name``, ``score``).
+
+    depth_m: (H, W) [m] along the optical axis; K: (3, 3); T_base_cam: (4, 4) from calibration.
+    Detections whose cleaned cloud has fewer than MIN_POINTS points are dropped. With
+    ``ply_dir`` each object's cloud is written there as PLY.
+    """
+    depth_m = np.asarray(depth_m)
+    if depth_m.ndim != 2:
+        raise ValueError(f"depth_m: expected an (H, W) array, got shape {depth_m.shape}")
+    out = []
+    for k, det in enumerate(detections):
+        if det.mask.shape != depth_m.shape:
+            raise ValueError(f"detection {k}: mask shape {det.mask.shape} differs from depth {depth_m.shape}")
+        cloud, pixels = object_cloud(det.mask, depth_m, K, T_base_cam, far_m)
+        if len(cloud.points) < MIN_POINTS:
+            continue
+        pts = np.asarray(cloud.points)
+        obb = cloud.get_oriented_bounding_box(robust=True)  # robust: a top-face cloud is planar
+        if ply_dir is not None:
+            import open3d as o3d
+
+            Path(ply_dir).mkdir(parents=True, exist_ok=True)
+            o3d.io.write_point_cloud(str(Path(ply_dir) / f"object_{k:02d}_{det.class_name}.ply"), cloud)
+        grasp = top_down_grasp(pts, grip_depth_m=grip_depth_m)
+        # The eroded mask lost EROSION_PX pixels on every side: give the extents back.
+        z_cam = float(np.median(transform_points(np.linalg.inv(T_base_cam), pts)[:, 2]))
+        pad = 2.0 * EROSION_PX * z_cam / K[0, 0]
+        grasp = replace(grasp, width_m=grasp.width_m + pad, length_m=grasp.length_m + pad)
+        out.append(PerceivedObject(det.class_name, float(det.score), pts, pts.mean(axis=0), np.asarray(obb.center),
+                                   np.asarray(obb.extent), grasp, pixels))
+    return out
