@@ -6,9 +6,48 @@ implicit default client.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import pkgutil
+import sys
 from pathlib import Path
 
 import numpy as np
+
+
+@contextlib.contextmanager
+def native_stdout_silenced():
+    """Send C-level writes to stdout (PyBullet's banners and URDF warnings) to /dev/null.
+
+    PyBullet prints from C straight to file descriptor 1, which would corrupt ``--json`` output;
+    Python-level prints inside the block are flushed first and still go to the real stdout after.
+    """
+    sys.stdout.flush()
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # captured stdout (pytest): nothing to guard
+        yield
+        return
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), fd)
+            try:
+                yield
+            finally:
+                _flush_c_stdio()  # C's stdout buffer still holds the banner; drop it here
+                os.dup2(saved, fd)
+    finally:
+        os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
 
 
 class BulletClient:
@@ -19,11 +58,13 @@ class BulletClient:
     """
 
     def __init__(self, time_step_s: float = 1.0 / 240.0, gravity_mps2: float = -9.81):
-        import pybullet
-        import pybullet_data
+        with native_stdout_silenced():
+            import pybullet
+            import pybullet_data
 
-        self.p = pybullet
-        self.id = pybullet.connect(pybullet.DIRECT)
+            self.p = pybullet
+            self.id = pybullet.connect(pybullet.DIRECT)
+        self.plugin_id: int | None = None
         if self.id < 0:
             raise RuntimeError("pybullet: could not open a DIRECT connection")
         self.time_step_s = time_step_s
@@ -37,8 +78,12 @@ class BulletClient:
     def close(self) -> None:
         if self.id is not None and self.id >= 0:
             if self.p.isConnected(physicsClientId=self.id):
-                self.p.disconnect(physicsClientId=self.id)
+                with native_stdout_silenced():
+                    if self.plugin_id is not None:
+                        self.p.unloadPlugin(self.plugin_id, physicsClientId=self.id)
+                    self.p.disconnect(physicsClientId=self.id)
             self.id = None
+            self.plugin_id = None
 
     def __enter__(self) -> BulletClient:
         return self
@@ -50,14 +95,41 @@ class BulletClient:
     def connected(self) -> bool:
         return self.id is not None and bool(self.p.isConnected(physicsClientId=self.id))
 
+    # -- rendering ------------------------------------------------------------------------
+    def load_egl_renderer(self) -> bool:
+        """Load PyBullet's EGL renderer plugin if it ships with this build; True when it loaded.
+
+        Must run before any body is loaded (bodies loaded earlier render blank through EGL).
+        """
+        if self.plugin_id is not None:
+            return True
+        if self.p.getNumBodies(physicsClientId=self.id) > 0:
+            raise ValueError("egl renderer: load it before any body (this client already has bodies)")
+        loader = pkgutil.get_loader("eglRenderer")
+        if loader is None:
+            return False
+        with native_stdout_silenced():
+            plugin = self.p.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.id)
+        if plugin < 0:
+            return False
+        self.plugin_id = plugin
+        return True
+
+    def step(self, count: int = 1) -> None:
+        """Advance the physics by ``count`` fixed time steps."""
+        for _ in range(int(count)):
+            self.p.stepSimulation(physicsClientId=self.id)
+
     # -- bodies and joints ----------------------------------------------------------------
     def load_urdf(self, path: str | Path, base_position=(0.0, 0.0, 0.0), base_orientation=(0.0, 0.0, 0.0, 1.0),
-                  fixed_base: bool = False, flags: int = 0) -> int:
+                  fixed_base: bool = False, flags: int = 0, global_scaling: float = 1.0) -> int:
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"urdf: file not found: {path}")
-        return self.p.loadURDF(str(path), list(base_position), list(base_orientation), useFixedBase=fixed_base,
-                               flags=flags, physicsClientId=self.id)
+        with native_stdout_silenced():
+            return self.p.loadURDF(str(path), list(base_position), list(base_orientation),
+                                   useFixedBase=fixed_base, flags=flags, globalScaling=float(global_scaling),
+                                   physicsClientId=self.id)
 
     def joint_indices(self, body: int) -> dict[str, int]:
         """Joint name -> joint index (PyBullet's joint index equals its child link index)."""

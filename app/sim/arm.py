@@ -1,0 +1,169 @@
+"""The arm under position control: joint moves within the axis speed limits, straight Cartesian
+lines through IK waypoints, and bounded settling.
+
+Every motion is a :class:`~app.sim.trajectory.JointPath` sampled at the physics time step: each
+step sets the six motors' position and velocity targets (force-limited by the URDF's efforts)
+and advances the world one step. Nothing waits on wall time; settling waits at most
+``ArmConfig.max_settle_steps``. Failures (IK, a joint jump between waypoints, no settling) are
+results, not exceptions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.ik import ProductionSolver
+from app.kinematics import Chain
+from app.sim.client import BulletClient
+from app.sim.config import ArmConfig
+from app.sim.trajectory import JointPath, joint_move, line_poses, waypoint_path
+from app.spatial import angle_between
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """How a move ended. ok: reached and settled; reason: why not ('' when ok); steps: physics
+    steps used (path and settling); q: measured joints at the end (6,) [rad]; position_error_m /
+    angle_error_rad: measured TCP against the goal (NaN for joint moves given only q)."""
+
+    ok: bool
+    reason: str
+    steps: int
+    q: np.ndarray
+    position_error_m: float = float("nan")
+    angle_error_rad: float = float("nan")
+
+
+class Arm:
+    """The six axes of the IRB 4600.
+
+    chain: the base -> tcp kinematic chain (numpy FK and the production solver's model);
+    step: advances the whole world one physics step (belt, spawns, sphere tool included).
+    """
+
+    def __init__(self, sim: BulletClient, body: int, chain: Chain, config: ArmConfig,
+                 step: Callable[[], None], rng: np.random.Generator):
+        self.sim = sim
+        self.body = body
+        self.chain = chain
+        self.config = config
+        self._step = step
+        index = sim.joint_indices(body)
+        self.joints = [index[name] for name in chain.joint_names]
+        self.tcp_link = sim.link_index(body, chain.tip_link)
+        self.velocity_limits = np.array(chain.velocity, dtype=float)
+        info = [sim.p.getJointInfo(body, j, physicsClientId=sim.id) for j in self.joints]
+        self.effort_limits = np.array([i[10] for i in info], dtype=float)
+        self.solver = ProductionSolver(chain, tolerance=1e-10, rng=rng)
+        self.target = np.array(config.home_q, dtype=float)
+
+    # -- state ----------------------------------------------------------------------------
+    def q(self) -> np.ndarray:
+        """Measured joint positions (6,) [rad]."""
+        states = self.sim.p.getJointStates(self.body, self.joints, physicsClientId=self.sim.id)
+        return np.array([s[0] for s in states])
+
+    def qd(self) -> np.ndarray:
+        """Measured joint speeds (6,) [rad/s]."""
+        states = self.sim.p.getJointStates(self.body, self.joints, physicsClientId=self.sim.id)
+        return np.array([s[1] for s in states])
+
+    def tcp_pose(self) -> np.ndarray:
+        """T_base_tcp (4, 4) as PyBullet has it (the world frame is the base frame)."""
+        return self.sim.link_pose(self.body, self.tcp_link)
+
+    def reset(self, q) -> None:
+        """Teleport to ``q`` at rest and hold it there (initial states, not motion)."""
+        q = self.chain.check_q(q)
+        self.sim.set_joint_positions(self.body, self.joints, q)
+        self.command(q, np.zeros(6))
+
+    def command(self, q_target, qd_target) -> None:
+        """Position-control targets with velocity feed-forward, force-limited."""
+        c = self.config
+        self.target = np.asarray(q_target, dtype=float)
+        self.sim.p.setJointMotorControlArray(
+            self.body, self.joints, self.sim.p.POSITION_CONTROL, targetPositions=list(self.target),
+            targetVelocities=list(np.asarray(qd_target, dtype=float)), forces=list(self.effort_limits),
+            positionGains=[c.position_gain] * 6, velocityGains=[c.velocity_gain] * 6, physicsClientId=self.sim.id)
+
+    # -- motion ---------------------------------------------------------------------------
+    def follow(self, path: JointPath, settle: bool = True) -> MoveResult:
+        """Run a sampled joint path step by step, then settle on its last sample."""
+        for k in range(path.steps):
+            self.command(path.positions[k], path.velocities[k])
+            self._step()
+        steps = path.steps
+        if settle:
+            settled, extra = self.settle()
+            steps += extra
+            if not settled:
+                return MoveResult(False, "did not settle within max_settle_steps", steps, self.q())
+        return MoveResult(True, "", steps, self.q())
+
+    def settle(self) -> tuple[bool, int]:
+        """Hold the current target until joints are within tolerance and at rest, at most
+        ``max_settle_steps``; returns (settled, steps used)."""
+        c = self.config
+        self.command(self.target, np.zeros(6))
+        for k in range(c.max_settle_steps + 1):
+            if (np.max(np.abs(self.q() - self.target)) <= c.settle_tolerance_rad
+                    and np.max(np.abs(self.qd())) <= c.settle_speed_rad_s):
+                return True, k
+            if k < c.max_settle_steps:
+                self._step()
+        return False, c.max_settle_steps
+
+    def move_joints(self, q_goal, speed_fraction: float | None = None, settle: bool = True) -> MoveResult:
+        """Joint-space move to ``q_goal`` (6,) [rad], every axis within speed_fraction of its limit."""
+        q_goal = self.chain.check_q(q_goal)
+        fraction = self.config.speed_fraction if speed_fraction is None else speed_fraction
+        path = joint_move(self.target, q_goal, self.velocity_limits, self.sim.time_step_s, fraction)
+        return self.follow(path, settle)
+
+    def move_to_pose(self, T_base_tcp, speed_fraction: float | None = None, settle: bool = True) -> MoveResult:
+        """Solve IK (seeded from the current target) and make a joint move there."""
+        result = self.solver.solve(T_base_tcp, self.target)
+        if not result.success:
+            return MoveResult(False, f"IK did not converge (position error {result.position_error_m:.2e} m)",
+                              0, self.q())
+        move = self.move_joints(result.q, speed_fraction, settle)
+        return self._with_errors(move, T_base_tcp)
+
+    def plan_line(self, T_base_tcp_goal, start_q=None) -> tuple[np.ndarray | None, str]:
+        """Joint waypoints (M + 1, 6) along the straight line from the TCP pose at ``start_q``
+        (default: the current target) to the goal, or (None, reason)."""
+        c = self.config
+        q = self.target.copy() if start_q is None else np.asarray(start_q, dtype=float)
+        poses = line_poses(self.chain.forward(q), np.asarray(T_base_tcp_goal, dtype=float),
+                           c.waypoint_spacing_m, c.waypoint_spacing_rad)
+        waypoints = [q]
+        for k, T in enumerate(poses[1:], start=1):
+            result = self.solver.solve(T, waypoints[-1])
+            if not result.success:
+                return None, f"IK failed at waypoint {k}/{len(poses) - 1}"
+            jump = float(np.max(np.abs(result.q - waypoints[-1])))
+            if jump > c.max_waypoint_jump_rad:
+                return None, f"joint jump of {jump:.3f} rad at waypoint {k}/{len(poses) - 1} (a branch change)"
+            waypoints.append(result.q)
+        return np.array(waypoints), ""
+
+    def move_linear(self, T_base_tcp_goal, speed_mps: float = 0.25, settle: bool = True) -> MoveResult:
+        """Straight-line TCP move (approach, retreat) at up to ``speed_mps`` and the axis limits."""
+        waypoints, reason = self.plan_line(T_base_tcp_goal)
+        if waypoints is None:
+            return MoveResult(False, reason, 0, self.q())
+        distance = float(np.linalg.norm(np.asarray(T_base_tcp_goal)[:3, 3] - self.chain.forward(self.target)[:3, 3]))
+        min_duration = 15.0 / 8.0 * distance / speed_mps
+        path = waypoint_path(waypoints, self.velocity_limits, self.sim.time_step_s, min_duration,
+                             self.config.speed_fraction)
+        return self._with_errors(self.follow(path, settle), T_base_tcp_goal)
+
+    def _with_errors(self, move: MoveResult, T_goal) -> MoveResult:
+        T = self.tcp_pose()
+        T_goal = np.asarray(T_goal, dtype=float)
+        return MoveResult(move.ok, move.reason, move.steps, move.q, float(np.linalg.norm(T[:3, 3] - T_goal[:3, 3])),
+                          angle_between(T[:3, :3], T_goal[:3, :3]))

@@ -1,0 +1,228 @@
+"""The cell's configuration: frozen dataclasses, validated once, with errors naming field and value.
+
+Frames: the world frame is the robot base frame b (the URDF's base_link), z up, floor at z = 0.
+Joint 1 of the IRB 4600 stands at about (-0.513, -0.041, 0); the arm faces +x at q = 0.
+Lengths in [m], angles in [deg] where the name says so, speeds in [m/s], times in [s].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+RENDERERS = ("auto", "egl", "tiny")
+JOINT1_XY_M = (-0.5130, -0.0411)  # joint 1's axis in the base frame (bT0 of the DH table)
+
+
+def _check(cls: str, name: str, value, ok: bool, expected: str) -> None:
+    if not ok:
+        raise ValueError(f"{cls}.{name}: got {value!r}; expected {expected}")
+
+
+def _positive(cls: str, name: str, value) -> None:
+    _check(cls, name, value, isinstance(value, int | float) and math.isfinite(value) and value > 0,
+           "a finite number > 0")
+
+
+def _non_negative(cls: str, name: str, value) -> None:
+    _check(cls, name, value, isinstance(value, int | float) and math.isfinite(value) and value >= 0,
+           "a finite number >= 0")
+
+
+def _vector(cls: str, name: str, value, width: int) -> None:
+    ok = (isinstance(value, tuple | list) and len(value) == width
+          and all(isinstance(v, int | float) and math.isfinite(v) for v in value))
+    _check(cls, name, value, ok, f"{width} finite numbers")
+
+
+@dataclass(frozen=True)
+class BeltConfig:
+    """A conveyor: a static box whose top carries objects along +direction at ``speed_mps``.
+
+    centre_xy_m: belt centre on the floor plan; yaw_deg: direction of travel (0 = +x, 90 = +y);
+    top_height_m: height of the carrying surface; spawn_offset_m: how far from the upstream end
+    new objects appear; pick_offset_m: the pick zone's distance downstream of the belt centre.
+    """
+
+    length_m: float = 4.0
+    width_m: float = 0.5
+    top_height_m: float = 0.8
+    thickness_m: float = 0.06
+    speed_mps: float = 0.2
+    centre_xy_m: tuple[float, float] = (1.0, 0.0)
+    yaw_deg: float = 90.0
+    spawn_offset_m: float = 0.25
+    pick_offset_m: float = 0.0
+
+    def __post_init__(self):
+        c = "BeltConfig"
+        for name in ("length_m", "width_m", "top_height_m", "thickness_m"):
+            _positive(c, name, getattr(self, name))
+        _non_negative(c, "speed_mps", self.speed_mps)
+        _vector(c, "centre_xy_m", self.centre_xy_m, 2)
+        _check(c, "spawn_offset_m", self.spawn_offset_m, 0 <= self.spawn_offset_m < self.length_m,
+               f"0 <= value < length_m ({self.length_m})")
+        _check(c, "pick_offset_m", self.pick_offset_m, abs(self.pick_offset_m) < self.length_m / 2,
+               f"|value| < length_m / 2 ({self.length_m / 2})")
+        _check(c, "top_height_m", self.top_height_m, self.top_height_m > self.thickness_m,
+               f"> thickness_m ({self.thickness_m})")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """An RGB-D camera looking from ``eye_m`` at ``target_m`` (the belt's pick zone by default).
+
+    fovy_deg: vertical field of view; near_m / far_m: clipping planes (depth beyond far reads far).
+    depth_noise_m_at_1m: sigma of additive Gaussian depth noise at 1 m; it grows as (z / 1 m)^2,
+    the way stereo and structured-light sensors behave. rgb_noise_std: Gaussian noise on 0..255
+    intensities. renderer: "auto" (EGL when the plugin loads, else TinyRenderer), "egl" or "tiny".
+    """
+
+    eye_m: tuple[float, float, float] = (1.9, 0.0, 2.1)
+    target_m: tuple[float, float, float] = (1.0, 0.0, 0.8)
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    fovy_deg: float = 60.0
+    width_px: int = 640
+    height_px: int = 480
+    near_m: float = 0.3
+    far_m: float = 6.0
+    depth_noise_m_at_1m: float = 0.0
+    rgb_noise_std: float = 0.0
+    renderer: str = "auto"
+
+    def __post_init__(self):
+        c = "CameraConfig"
+        for name in ("eye_m", "target_m", "up"):
+            _vector(c, name, getattr(self, name), 3)
+        _check(c, "fovy_deg", self.fovy_deg, isinstance(self.fovy_deg, int | float) and 1 <= self.fovy_deg <= 170,
+               "a number in [1, 170]")
+        for name in ("width_px", "height_px"):
+            v = getattr(self, name)
+            _check(c, name, v, isinstance(v, int) and 16 <= v <= 4096, "an integer in [16, 4096]")
+        _positive(c, "near_m", self.near_m)
+        _check(c, "far_m", self.far_m, isinstance(self.far_m, int | float) and self.far_m > self.near_m,
+               f"a number > near_m ({self.near_m})")
+        _non_negative(c, "depth_noise_m_at_1m", self.depth_noise_m_at_1m)
+        _non_negative(c, "rgb_noise_std", self.rgb_noise_std)
+        _check(c, "renderer", self.renderer, self.renderer in RENDERERS, f"one of {', '.join(RENDERERS)}")
+
+
+@dataclass(frozen=True)
+class BinLayout:
+    """One open-top bin per object class on an arc around joint 1 (within the arm's reach).
+
+    radius_m: bin centres' distance from joint 1's axis; angles_deg: one angle per bin (0 = +x),
+    used in class order; size_m: outer x, y, height; wall_m: wall thickness.
+    """
+
+    radius_m: float = 1.45
+    angles_deg: tuple[float, ...] = (125.0, 160.0, 200.0, 235.0, 270.0, 90.0)
+    size_m: tuple[float, float, float] = (0.5, 0.5, 0.3)
+    wall_m: float = 0.02
+
+    def __post_init__(self):
+        c = "BinLayout"
+        _positive(c, "radius_m", self.radius_m)
+        _check(c, "angles_deg", self.angles_deg, len(self.angles_deg) >= 1, "at least one angle")
+        _vector(c, "size_m", self.size_m, 3)
+        _positive(c, "wall_m", self.wall_m)
+
+
+@dataclass(frozen=True)
+class SphereToolConfig:
+    """The calibration sphere (the paper's Figure 3) carried rigidly on the flange.
+
+    It sits ``offset_m`` along the flange's z axis (the approach axis), beyond the finger tips,
+    and has no collision shape: it is a target for the camera, not a payload.
+    """
+
+    radius_m: float = 0.05
+    offset_m: float = 0.24
+    rgb: tuple[float, float, float] = (0.1, 0.85, 0.2)
+    mesh_level: int = 4
+
+    def __post_init__(self):
+        c = "SphereToolConfig"
+        _positive(c, "radius_m", self.radius_m)
+        _positive(c, "offset_m", self.offset_m)
+        _vector(c, "rgb", self.rgb, 3)
+        _check(c, "mesh_level", self.mesh_level, self.mesh_level in range(2, 6), "an integer in 2..5")
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """Position control of the six axes.
+
+    speed_fraction: share of each axis' speed limit a joint move may use (1.0 = the datasheet);
+    position_gain / velocity_gain: PyBullet's motor gains; settle_*: when a move counts as
+    finished (joint error [rad] and speed [rad/s]) and how many steps it may wait for that.
+    home_q: the configuration the arm starts in (out of the camera's view of the pick zone).
+    """
+
+    speed_fraction: float = 1.0
+    position_gain: float = 0.5
+    velocity_gain: float = 1.0
+    settle_tolerance_rad: float = 1e-5
+    settle_speed_rad_s: float = 1e-4
+    max_settle_steps: int = 480
+    waypoint_spacing_m: float = 0.01
+    waypoint_spacing_rad: float = math.radians(2.0)
+    max_waypoint_jump_rad: float = 0.25
+    # TCP 0.7 m above the belt's near edge, pointing down, elbow up: beside the pick zone.
+    home_q: tuple[float, ...] = (-0.0766, -0.0959, -0.6737, 1.7662, 0.9622, -0.0116)
+
+    def __post_init__(self):
+        c = "ArmConfig"
+        _check(c, "speed_fraction", self.speed_fraction, 0 < self.speed_fraction <= 1, "a number in (0, 1]")
+        for name in ("position_gain", "velocity_gain", "settle_tolerance_rad", "settle_speed_rad_s",
+                     "waypoint_spacing_m", "waypoint_spacing_rad", "max_waypoint_jump_rad"):
+            _positive(c, name, getattr(self, name))
+        _check(c, "max_settle_steps", self.max_settle_steps,
+               isinstance(self.max_settle_steps, int) and self.max_settle_steps >= 0, "an integer >= 0")
+        _vector(c, "home_q", self.home_q, 6)
+
+
+@dataclass(frozen=True)
+class GripperConfig:
+    """Parallel jaw: force_n squeezes each finger (<= the URDF's 200 N effort); speed in [m/s]."""
+
+    force_n: float = 100.0
+    speed_mps: float = 0.2
+    max_steps: int = 240
+    contact_force_min_n: float = 1.0
+
+    def __post_init__(self):
+        c = "GripperConfig"
+        _check(c, "force_n", self.force_n, isinstance(self.force_n, int | float) and 0 < self.force_n <= 200,
+               "a number in (0, 200] (the finger joints' effort limit)")
+        _positive(c, "speed_mps", self.speed_mps)
+        _check(c, "max_steps", self.max_steps, isinstance(self.max_steps, int) and self.max_steps > 0,
+               "an integer > 0")
+        _non_negative(c, "contact_force_min_n", self.contact_force_min_n)
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    """Everything the world builds. ``belt=None`` leaves the conveyor out; ``bins=False`` the bins;
+    ``sphere_tool`` attaches the calibration sphere. classes: object class names, one bin each."""
+
+    time_step_s: float = 1.0 / 240.0
+    solver_iterations: int = 150
+    belt: BeltConfig | None = field(default_factory=BeltConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    bins: BinLayout | None = field(default_factory=BinLayout)
+    classes: tuple[str, ...] = ("box", "cylinder", "sphere", "duck")
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    sphere_tool: SphereToolConfig | None = None
+
+    def __post_init__(self):
+        c = "CellConfig"
+        _check(c, "time_step_s", self.time_step_s,
+               isinstance(self.time_step_s, float) and 1e-4 <= self.time_step_s <= 0.02, "a float in [1e-4, 0.02]")
+        _check(c, "solver_iterations", self.solver_iterations,
+               isinstance(self.solver_iterations, int) and self.solver_iterations >= 10, "an integer >= 10")
+        _check(c, "classes", self.classes, len(set(self.classes)) == len(self.classes), "distinct class names")
+        if self.bins is not None:
+            _check(c, "classes", self.classes, len(self.classes) <= len(self.bins.angles_deg),
+                   f"at most {len(self.bins.angles_deg)} classes (one bin angle each in BinLayout.angles_deg)")

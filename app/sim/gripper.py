@@ -1,0 +1,131 @@
+"""The parallel-jaw gripper: two prismatic fingers kept symmetric by a gear constraint.
+
+Closing drives both fingers inwards under velocity control with a force limit, so once they
+meet an object they squeeze it with that force; opening is position control to full travel.
+A grasp is judged from contacts: both finger pads touching the same body with at least
+``contact_force_min_n`` of normal force each, and the fingers not closed on nothing.
+
+The URDF gives the pads the Franka Panda's soft contact (stiffness 3e4 N/m, damping 1e3), tuned
+for its ~20 N grip. At this gripper's 100 N the pads sink 3 mm and, measured, a 1 kg box crept
+23 mm along the pads during a full-speed transfer. Stiffer pads (1e6 N/m, 2e3 N s/m) with a
+stronger friction-anchor correction (the world's frictionERP = 0.8) bring that to about 1 mm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.sim.client import BulletClient
+from app.sim.config import GripperConfig
+
+CLOSED_EMPTY_M = 0.002  # finger opening below which a closed gripper holds nothing
+PAD_STIFFNESS_N_PER_M = 1e6
+PAD_DAMPING_N_S_PER_M = 2e3
+SETTLED_SPEED_MPS = 1e-3
+
+
+@dataclass(frozen=True)
+class GripResult:
+    """After open/close: opening_m is each finger's travel from the centre line [m] (0..0.06);
+    holding: the body held (None if none); steps used."""
+
+    opening_m: float
+    holding: int | None
+    steps: int
+
+
+class Gripper:
+    def __init__(self, sim: BulletClient, body: int, config: GripperConfig, step: Callable[[], None]):
+        self.sim = sim
+        self.body = body
+        self.config = config
+        self._step = step
+        index = sim.joint_indices(body)
+        self.fingers = [index["finger_left_joint"], index["finger_right_joint"]]
+        info = sim.p.getJointInfo(body, self.fingers[0], physicsClientId=sim.id)
+        self.travel_m = float(info[9])
+        p = sim.p
+        for link in self.fingers:
+            p.changeDynamics(body, link, contactStiffness=PAD_STIFFNESS_N_PER_M, contactDamping=PAD_DAMPING_N_S_PER_M,
+                             frictionAnchor=1, physicsClientId=sim.id)
+        gear = p.createConstraint(body, self.fingers[0], body, self.fingers[1], p.JOINT_GEAR, [0, 1, 0],
+                                  [0, 0, 0], [0, 0, 0], physicsClientId=sim.id)
+        p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=sim.id)
+        self.gear = gear
+
+    def opening(self) -> float:
+        states = self.sim.p.getJointStates(self.body, self.fingers, physicsClientId=self.sim.id)
+        return float(np.mean([s[0] for s in states]))
+
+    def _speed(self) -> float:
+        states = self.sim.p.getJointStates(self.body, self.fingers, physicsClientId=self.sim.id)
+        return float(np.max(np.abs([s[1] for s in states])))
+
+    def reset(self, opening_m: float | None = None) -> None:
+        """Teleport the fingers (initial states) and hold them there."""
+        q = self.travel_m if opening_m is None else float(opening_m)
+        self.sim.set_joint_positions(self.body, self.fingers, [q, q])
+        self._hold(q)
+
+    def _hold(self, opening_m: float) -> None:
+        p = self.sim.p
+        p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[opening_m] * 2,
+                                    forces=[self.config.force_n] * 2, physicsClientId=self.sim.id)
+
+    def open(self, opening_m: float | None = None) -> GripResult:
+        """Open to ``opening_m`` (default full travel); waits at most ``max_steps``."""
+        target = self.travel_m if opening_m is None else float(np.clip(opening_m, 0.0, self.travel_m))
+        p = self.sim.p
+        p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[target] * 2,
+                                    targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
+                                    physicsClientId=self.sim.id)
+        for k in range(1, self.config.max_steps + 1):
+            self._step()
+            if abs(self.opening() - target) < 1e-4 and self._speed() < SETTLED_SPEED_MPS:
+                return GripResult(self.opening(), self.held_body(), k)
+        return GripResult(self.opening(), self.held_body(), self.config.max_steps)
+
+    def close(self, force_n: float | None = None) -> GripResult:
+        """Close with ``force_n`` per finger (default the config's) until the fingers stop."""
+        force = self.config.force_n if force_n is None else float(force_n)
+        if not 0 < force <= 200.0:
+            raise ValueError(f"gripper force_n: got {force!r}; expected a number in (0, 200] N")
+        p = self.sim.p
+        p.setJointMotorControlArray(self.body, self.fingers, p.VELOCITY_CONTROL,
+                                    targetVelocities=[-self.config.speed_mps] * 2, forces=[force] * 2,
+                                    physicsClientId=self.sim.id)
+        moving_started = False
+        for k in range(1, self.config.max_steps + 1):
+            self._step()
+            speed = self._speed()
+            moving_started = moving_started or speed > 10 * SETTLED_SPEED_MPS
+            if (moving_started and speed < SETTLED_SPEED_MPS) or self.opening() <= 1e-4:
+                return GripResult(self.opening(), self.held_body(), k)
+        return GripResult(self.opening(), self.held_body(), self.config.max_steps)
+
+    def finger_contacts(self, body: int) -> tuple[float, float]:
+        """Total normal force [N] of each finger (left, right) on ``body``."""
+        forces = []
+        for link in self.fingers:
+            contacts = self.sim.p.getContactPoints(bodyA=self.body, bodyB=body, linkIndexA=link,
+                                                   physicsClientId=self.sim.id)
+            forces.append(float(sum(c[9] for c in contacts)))
+        return forces[0], forces[1]
+
+    def held_body(self) -> int | None:
+        """The body both fingers press on (the lowest id if several), or None."""
+        if self.opening() < CLOSED_EMPTY_M:
+            return None
+        touching = [set(), set()]
+        for side, link in enumerate(self.fingers):
+            for c in self.sim.p.getContactPoints(bodyA=self.body, linkIndexA=link, physicsClientId=self.sim.id):
+                if c[2] != self.body and c[9] >= self.config.contact_force_min_n:
+                    touching[side].add(c[2])
+        both = sorted(touching[0] & touching[1])
+        return both[0] if both else None
+
+    def holding(self, body: int) -> bool:
+        return self.held_body() == body

@@ -1,0 +1,98 @@
+"""The static parts of the cell: floor, one open-top bin per object class, the camera's mast."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.sim.client import BulletClient
+from app.sim.config import JOINT1_XY_M, BinLayout
+
+FLOOR_RGBA = (0.78, 0.78, 0.74, 1.0)
+MAST_RGBA = (0.3, 0.3, 0.32, 1.0)
+# Bin colours: muted, distinct, none near the calibration sphere's green.
+BIN_RGBA = ((0.85, 0.55, 0.15, 1.0), (0.2, 0.35, 0.75, 1.0), (0.7, 0.2, 0.25, 1.0), (0.55, 0.4, 0.7, 1.0),
+            (0.4, 0.4, 0.42, 1.0), (0.75, 0.7, 0.3, 1.0))
+DROP_CLEARANCE_M = 0.25  # the drop point sits this far above a bin's rim
+
+
+@dataclass(frozen=True)
+class Bin:
+    """An open-top bin: body id, the class it collects, its floor-plan centre and rim height [m],
+    inner size (x, y) [m], and the point above it to release objects at."""
+
+    body: int
+    class_name: str
+    centre_xy_m: tuple[float, float]
+    rim_height_m: float
+    inner_size_m: tuple[float, float]
+
+    @property
+    def drop_point(self) -> np.ndarray:
+        return np.array([*self.centre_xy_m, self.rim_height_m + DROP_CLEARANCE_M])
+
+    def contains(self, position) -> bool:
+        """Whether a point (3,) [m] lies inside the bin's walls, below its rim."""
+        x, y, z = (float(v) for v in position)
+        hx, hy = self.inner_size_m[0] / 2, self.inner_size_m[1] / 2
+        cx, cy = self.centre_xy_m
+        return abs(x - cx) <= hx and abs(y - cy) <= hy and 0.0 <= z <= self.rim_height_m
+
+
+def build_floor(sim: BulletClient) -> int:
+    p = sim.p
+    col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=sim.id)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[6.0, 6.0, 0.001], rgbaColor=FLOOR_RGBA,
+                              visualFramePosition=[0, 0, -0.001], physicsClientId=sim.id)
+    floor = p.createMultiBody(0.0, col, vis, [0, 0, 0], physicsClientId=sim.id)
+    p.changeDynamics(floor, -1, lateralFriction=0.8, physicsClientId=sim.id)
+    return floor
+
+
+def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str) -> Bin:
+    """Bin ``index`` of the layout (its angle around joint 1), collecting ``class_name``."""
+    p = sim.p
+    sx, sy, h = layout.size_m
+    w = layout.wall_m
+    angle = math.radians(layout.angles_deg[index])
+    cx = JOINT1_XY_M[0] + layout.radius_m * math.cos(angle)
+    cy = JOINT1_XY_M[1] + layout.radius_m * math.sin(angle)
+    parts = [([sx / 2, sy / 2, w / 2], [0, 0, w / 2])]  # bottom, then the four walls
+    parts += [([w / 2, sy / 2, h / 2], [side * (sx / 2 - w / 2), 0, h / 2]) for side in (1, -1)]
+    parts += [([sx / 2, w / 2, h / 2], [0, side * (sy / 2 - w / 2), h / 2]) for side in (1, -1)]
+    halves = [hx for hx, _ in parts]
+    offsets = [o for _, o in parts]
+    rgba = BIN_RGBA[index % len(BIN_RGBA)]
+    col = p.createCollisionShapeArray([p.GEOM_BOX] * 5, halfExtents=halves, collisionFramePositions=offsets,
+                                      physicsClientId=sim.id)
+    vis = p.createVisualShapeArray([p.GEOM_BOX] * 5, halfExtents=halves, visualFramePositions=offsets,
+                                   rgbaColors=[rgba] * 5, physicsClientId=sim.id)
+    body = p.createMultiBody(0.0, col, vis, [cx, cy, 0.0], physicsClientId=sim.id)
+    return Bin(body, class_name, (cx, cy), h, (sx - 2 * w, sy - 2 * w))
+
+
+def build_camera_mast(sim: BulletClient, T_base_cam: np.ndarray) -> int:
+    """A drawn (collision-free) mast and camera housing, behind the camera's optical centre."""
+    p = sim.p
+    eye = T_base_cam[:3, 3]
+    back = -T_base_cam[:3, 2]
+    back_xy = back[:2] / max(np.linalg.norm(back[:2]), 1e-9)
+    mast_xy = eye[:2] + 0.25 * back_xy
+    housing = eye + 0.12 * back
+    R = T_base_cam[:3, :3]
+    from scipy.spatial.transform import Rotation
+
+    quat = Rotation.from_matrix(R).as_quat().tolist()
+    mast = p.createVisualShape(p.GEOM_CYLINDER, radius=0.04, length=float(eye[2] + 0.1), rgbaColor=MAST_RGBA,
+                               physicsClientId=sim.id)
+    head = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.09, 0.04, 0.06], rgbaColor=(0.1, 0.1, 0.1, 1.0),
+                               physicsClientId=sim.id)
+    body = p.createMultiBody(0.0, -1, mast, [*mast_xy, (eye[2] + 0.1) / 2], linkMasses=[0.0],
+                             linkCollisionShapeIndices=[-1], linkVisualShapeIndices=[head],
+                             linkPositions=[(housing - np.array([*mast_xy, (eye[2] + 0.1) / 2])).tolist()],
+                             linkOrientations=[quat], linkInertialFramePositions=[[0, 0, 0]],
+                             linkInertialFrameOrientations=[[0, 0, 0, 1]], linkParentIndices=[0],
+                             linkJointTypes=[p.JOINT_FIXED], linkJointAxis=[[0, 0, 1]], physicsClientId=sim.id)
+    return body

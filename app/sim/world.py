@@ -1,0 +1,184 @@
+"""The cell: one object owns the simulator and everything in it.
+
+>>> with World(CellConfig(), rng=np.random.default_rng(0)) as world:
+...     obj = world.spawn("box", world.conveyor.spawn_point[:2])
+...     world.step(240)
+...     frame = world.camera.render(world.steps)
+
+Order inside the constructor matters: the EGL renderer plugin is loaded before any body (bodies
+loaded earlier render blank through EGL). ``step()`` is the one way time passes: due spawns,
+then the belt's velocity rule, then one physics step, then the sphere tool follows the flange.
+The world frame is the robot base frame b.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.kinematics import chain_from_urdf
+from app.kinematics.robots import IRB4600_URDF
+from app.sim.arm import Arm
+from app.sim.camera import RGBDCamera, select_renderer
+from app.sim.client import BulletClient
+from app.sim.config import CellConfig
+from app.sim.conveyor import Conveyor
+from app.sim.gripper import Gripper
+from app.sim.objects import SpawnedObject, SpawnEvent, SpawnSchedule, create_body, draw_instance, object_class
+from app.sim.objects import plan_spawns as _plan_spawns
+from app.sim.scenery import Bin, build_bin, build_camera_mast, build_floor
+from app.sim.sphere_tool import SphereTool
+
+FRICTION_ERP = 0.8
+SPAWN_DROP_M = 0.005  # new objects appear this far above the belt and settle onto it
+
+
+class World:
+    """The IRB 4600 with its gripper, a conveyor, one bin per class, a floor and an RGB-D camera."""
+
+    def __init__(self, config: CellConfig | None = None, rng: np.random.Generator | None = None):
+        self.config = config if config is not None else CellConfig()
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        for name in self.config.classes:
+            object_class(name)
+        self.sim = BulletClient(time_step_s=self.config.time_step_s)
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self) -> None:
+        c = self.config
+        sim = self.sim
+        self.renderer = select_renderer(sim, c.camera.renderer)
+        # frictionERP: how hard friction anchors pull contacts back (see app/sim/gripper.py).
+        sim.p.setPhysicsEngineParameter(numSolverIterations=c.solver_iterations, frictionERP=FRICTION_ERP,
+                                        physicsClientId=sim.id)
+        self.steps = 0
+        self.objects: dict[int, SpawnedObject] = {}
+        self._pending: list[SpawnEvent] = []
+        self.floor = build_floor(sim)
+        self.robot = sim.load_urdf(IRB4600_URDF, fixed_base=True)
+        # A sleeping multibody ignores its motors: an arm at rest would freeze with whatever
+        # tracking error it had (seen: 1 mrad on axis 6 once an object rested on the belt).
+        sim.p.changeDynamics(self.robot, -1, activationState=sim.p.ACTIVATION_STATE_DISABLE_SLEEPING,
+                             physicsClientId=sim.id)
+        self.chain = chain_from_urdf(IRB4600_URDF, "base_link", "tcp")
+        self.flange_chain = chain_from_urdf(IRB4600_URDF, "base_link", "flange")
+        # The pedestal stands on the floor and link1's joint housing reaches into it: contacts
+        # there would only fight the fixed base (and, measured, stall the axis motors).
+        for link in (-1, 0, 1):
+            sim.p.setCollisionFilterPair(self.robot, self.floor, link, -1, 0, physicsClientId=sim.id)
+        self.arm = Arm(sim, self.robot, self.chain, c.arm, self.step, self.rng)
+        self.gripper = Gripper(sim, self.robot, c.gripper, self.step)
+        self.arm.reset(c.arm.home_q)
+        self.gripper.reset()
+        self.conveyor = Conveyor(sim, c.belt) if c.belt is not None else None
+        self.bins: dict[str, Bin] = {}
+        if c.bins is not None:
+            for i, name in enumerate(c.classes):
+                self.bins[name] = build_bin(sim, c.bins, i, name)
+        self.camera = RGBDCamera(sim, c.camera, self.renderer, self.rng)
+        self.mast = build_camera_mast(sim, self.camera.T_base_cam)
+        self.sphere_tool = None
+        if c.sphere_tool is not None:
+            self.sphere_tool = SphereTool(sim, self.robot, sim.link_index(self.robot, "flange"), c.sphere_tool)
+        self.static_bodies = [self.floor, *(b.body for b in self.bins.values())]
+        if self.conveyor is not None:
+            self.static_bodies.append(self.conveyor.body)
+
+    # -- lifetime -------------------------------------------------------------------------
+    def close(self) -> None:
+        if getattr(self, "sphere_tool", None) is not None:
+            self.sphere_tool.close()
+        self.sim.close()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.config.time_step_s
+
+    @property
+    def T_world_base(self) -> np.ndarray:
+        """The robot base in the world: the identity (the world frame is the base frame)."""
+        return np.eye(4)
+
+    # -- time -----------------------------------------------------------------------------
+    def step(self, count: int = 1) -> None:
+        """Advance ``count`` fixed time steps (spawns, belt, physics, sphere tool)."""
+        for _ in range(int(count)):
+            while self._pending and self._pending[0].step <= self.steps:
+                self._spawn_event(self._pending.pop(0))
+            if self.conveyor is not None:
+                self.conveyor.update(exempt=self._touching_robot())
+            self.sim.step()
+            self.steps += 1
+            if self.sphere_tool is not None:
+                self.sphere_tool.follow()
+
+    def _touching_robot(self) -> set[int]:
+        contacts = self.sim.p.getContactPoints(bodyA=self.robot, physicsClientId=self.sim.id)
+        return {c[2] for c in contacts}
+
+    # -- objects --------------------------------------------------------------------------
+    def spawn(self, class_name: str, xy, yaw_rad: float = 0.0, bottom_z: float | None = None,
+              size=None, mass_kg: float | None = None, rgb=None) -> SpawnedObject:
+        """Create an object of ``class_name`` above ``xy`` (2,) [m] (on the belt's top by default);
+        unspecified size, mass and colour are drawn from the class with the world's generator."""
+        cls = object_class(class_name)
+        drawn_size, drawn_mass, drawn_rgb = draw_instance(cls, self.rng)
+        size = drawn_size if size is None else tuple(float(v) for v in size)
+        mass = drawn_mass if mass_kg is None else float(mass_kg)
+        rgb = drawn_rgb if rgb is None else tuple(rgb)
+        if bottom_z is None:
+            bottom_z = (self.conveyor.config.top_height_m if self.conveyor is not None else 0.0) + SPAWN_DROP_M
+        body = create_body(self.sim, cls, size, mass, rgb, xy, bottom_z, yaw_rad)
+        obj = SpawnedObject(body, cls.name, size, mass, rgb)
+        self.objects[body] = obj
+        return obj
+
+    def _spawn_event(self, event: SpawnEvent) -> SpawnedObject:
+        xy = self.conveyor.spawn_point[:2] + event.across_m * self.conveyor.lateral[:2]
+        return self.spawn(event.class_name, xy, event.yaw_rad, size=event.size, mass_kg=event.mass_kg, rgb=event.rgb)
+
+    def schedule(self, schedule: SpawnSchedule) -> list[SpawnEvent]:
+        """Plan a stream of objects onto the belt (steps counted from now); returns the events."""
+        if self.conveyor is None:
+            raise ValueError("schedule: this cell has no belt (CellConfig.belt is None)")
+        events = _plan_spawns(schedule, self.config.classes, self.conveyor.speed_mps, self.config.time_step_s,
+                              self.rng)
+        events = [SpawnEvent(e.step + self.steps, *(getattr(e, f) for f in
+                                                       ("class_name", "across_m", "yaw_rad", "size", "mass_kg",
+                                                        "rgb"))) for e in events]
+        self._pending = sorted(self._pending + events, key=lambda e: e.step)
+        return events
+
+    def remove(self, body: int) -> None:
+        self.sim.p.removeBody(body, physicsClientId=self.sim.id)
+        self.objects.pop(body, None)
+
+    def object_pose(self, body: int) -> np.ndarray:
+        """T_base_object (4, 4) of an object's base frame."""
+        return self.sim.link_pose(body, -1)
+
+    # -- checks ---------------------------------------------------------------------------
+    def arm_clearance(self, q) -> float:
+        """Smallest distance [m] between the arm's links from link2 on (link1 turns in place on
+        the pedestal) and the static scenery at ``q``, found by placing the arm there
+        kinematically and restoring it (call while at rest); negative means penetration."""
+        saved = self.arm.q()
+        self.sim.set_joint_positions(self.robot, self.arm.joints, q)
+        nearest = np.inf
+        moving = set(range(self.arm.joints[1], self.sim.p.getNumJoints(self.robot, physicsClientId=self.sim.id)))
+        for body in self.static_bodies:
+            for c in self.sim.p.getClosestPoints(self.robot, body, distance=1.0, physicsClientId=self.sim.id):
+                if c[3] in moving:
+                    nearest = min(nearest, float(c[8]))
+        self.sim.set_joint_positions(self.robot, self.arm.joints, saved)
+        self.arm.command(self.arm.target, np.zeros(6))
+        return nearest
