@@ -46,10 +46,30 @@ def register(sub) -> None:
         "--anchor", type=int, default=0, help="regression: index of the pair used as p0 (default 0)"
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="umeyama-ransac: seed of its hypothesis draws (default 0)"
+        "--seed",
+        type=int,
+        default=0,
+        help="umeyama-ransac: seed of its hypothesis draws; with --sim also the cell's seed (default 0)",
     )
     p.add_argument(
-        "--sim", action="store_true", help="collect the pairs in the simulated cell (not built yet)"
+        "--sim",
+        action="store_true",
+        help="collect the pairs in the simulated cell: a sphere on the flange seen by the RGB-D camera",
+    )
+    p.add_argument("--poses", type=int, default=4, help="--sim: number of robot poses, >= 4 (default 4)")
+    p.add_argument(
+        "--depth-noise-mm",
+        type=float,
+        default=0.0,
+        help="--sim: depth noise sigma at 1 m [mm], growing as (z / 1 m)^2 (default 0)",
+    )
+    p.add_argument(
+        "--png",
+        metavar="FILE",
+        help="--sim: the frames with the detected centres (default out/sim_calibration_seed<S>_poses<N>_...png)",
+    )
+    p.add_argument(
+        "--renderer", default="auto", choices=("auto", "egl", "tiny"), help="--sim: renderer (default auto)"
     )
     p.set_defaults(func=run_calibrate)
 
@@ -95,7 +115,7 @@ def method_options(args, pairs) -> dict:
 
 def run_calibrate(args) -> int:
     if args.sim:
-        raise ValueError("--sim needs the simulated cell (not built yet)")
+        return run_sim(args)
     if not args.points:
         raise ValueError("--points FILE is required (or --sim)")
     check_method(args.method)
@@ -135,6 +155,25 @@ def run_calibrate(args) -> int:
     if c.dlt is not None:
         print(f"rms reprojection {c.dlt.rms_reprojection_px:.3f} px")
     print(f"wrote {out}")
+    return 0
+
+
+def run_sim(args) -> int:
+    """`calibrate --sim`: the paper's sphere-on-the-gripper calibration in the simulated cell."""
+    from pipelines.sim_calibration import SimCalibrationConfig, run_sim_calibration
+
+    if args.points:
+        raise ValueError("--sim collects its own pairs; drop --points")
+    config = SimCalibrationConfig(
+        poses=args.poses,
+        depth_noise_mm=args.depth_noise_mm,
+        method=args.method,
+        seed=args.seed,
+        threshold_mm=args.threshold_mm,
+        anchor=args.anchor,
+        renderer=args.renderer,
+    )
+    run_sim_calibration(config, out=args.out, png=args.png, as_json=args.json)
     return 0
 
 

@@ -5,8 +5,9 @@ do it: the belt's top has zero friction, and before every physics step each body
 gets its horizontal velocity set to the belt velocity (its vertical velocity and its tipping are
 left to the physics, its spin about the vertical is stopped as a real belt's friction would).
 A frictionless top means the step itself does not slow the object down, so it travels at the
-set speed exactly. Bodies that also touch the robot (being grasped) are left alone: the gripper,
-not the belt, moves them.
+set speed exactly. Only the world's objects are carried (never the robot: its fixed base would
+move if its velocity were set), and objects that also touch the robot (being grasped) are left
+alone: the gripper, not the belt, moves them.
 """
 
 from __future__ import annotations
@@ -77,12 +78,13 @@ class Conveyor:
         contacts = self.sim.p.getContactPoints(bodyA=self.body, physicsClientId=self.sim.id)
         return sorted({c[2] for c in contacts if c[2] != self.body})
 
-    def update(self, exempt: set[int] = frozenset()) -> list[int]:
-        """Set the belt velocity on every carried body not in ``exempt``; returns the bodies moved."""
+    def update(self, carriable: set[int], exempt: set[int] = frozenset()) -> list[int]:
+        """Set the belt velocity on every body touching the belt that is in ``carriable`` and not in
+        ``exempt``; returns the bodies moved."""
         p = self.sim.p
         moved = []
         for body in self.carried_bodies():
-            if body in exempt:
+            if body not in carriable or body in exempt:
                 continue
             v, w = p.getBaseVelocity(body, physicsClientId=self.sim.id)
             linear = self.speed_mps * self.direction + np.array([0.0, 0.0, v[2]])

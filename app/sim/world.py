@@ -115,7 +115,7 @@ class World:
             while self._pending and self._pending[0].step <= self.steps:
                 self._spawn_event(self._pending.pop(0))
             if self.conveyor is not None:
-                self.conveyor.update(exempt=self._touching_robot())
+                self.conveyor.update(set(self.objects), exempt=self._touching_robot())
             self.sim.step()
             self.steps += 1
             if self.sphere_tool is not None:
@@ -166,7 +166,23 @@ class World:
         """T_base_object (4, 4) of an object's base frame."""
         return self.sim.link_pose(body, -1)
 
+    def set_arm_collisions(self, enabled: bool) -> None:
+        """Let the arm's links (link1 on) collide with the static scenery, or pass through it
+        (kinematic experiments such as Table-3 that must not be blocked by the floor)."""
+        n = self.sim.p.getNumJoints(self.robot, physicsClientId=self.sim.id)
+        for body in self.static_bodies:
+            for link in range(self.arm.joints[0], n):
+                if body == self.floor and link == self.arm.joints[0]:
+                    continue  # link1's housing always passes through the floor (see _build)
+                self.sim.p.setCollisionFilterPair(self.robot, body, link, -1, int(enabled),
+                                                  physicsClientId=self.sim.id)
+
     # -- checks ---------------------------------------------------------------------------
+    def path_clearance(self, q_start, q_goal, samples: int = 16) -> float:
+        """Smallest :meth:`arm_clearance` [m] along the straight joint path (``samples`` points)."""
+        q0, q1 = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+        return min(self.arm_clearance(q0 + s * (q1 - q0)) for s in np.linspace(0.0, 1.0, samples))
+
     def arm_clearance(self, q) -> float:
         """Smallest distance [m] between the arm's links from link2 on (link1 turns in place on
         the pedestal) and the static scenery at ``q``, found by placing the arm there

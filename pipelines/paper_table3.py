@@ -1,0 +1,136 @@
+"""`graspdemo paper --table3`: the paper's Table-3, in the simulated cell.
+
+For random reachable targets (TCP poses of random joint vectors whose arm pose and joint path
+from home stay clear of the floor), each IK solver runs from the paper's start, the null joint
+vector; the simulated arm is then driven to the solution under position control (force-limited
+motors, gravity on) until it settles, held a further HOLD_STEPS, and the TCP pose is read back
+from PyBullet. A solver's answer may be another IK branch whose joint path sweeps through the
+floor: the arm's collisions with the scenery are switched off for this experiment, so the table
+measures IK and tracking, and each row reports the path's clearance (negative: a real cell
+would have hit the floor). The eq. 38 norm between target and read-back pose is what the paper tabulates;
+the same norm on the solver's own forward kinematics separates solver error from tracking error.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from app.ik import ProductionSolver, solve_conventional, solve_proposed
+from app.sim.config import CellConfig
+from app.sim.world import World
+from app.spatial import angle_between, matrix_to_rpy, paper_metric
+
+# The paper's Table-3 (eq. 38 norm, Coppelia's gripper pose against the desired one).
+PAPER_TABLE3 = {
+    "conventional": [78.9e-3, 93.03e-3, 3.02e-3, 1.04e-3, 75.3e-3],
+    "proposed": [2.26e-5, 2.568e-5, 7.81e-5, 4.18e-5, 2.1e-4],
+}
+SOLVERS = ("conventional", "proposed", "production")
+PAPER_ITERATIONS = 100  # iteration budget of the paper's two methods
+PAPER_TOLERANCE = 1e-5
+MIN_TCP_HEIGHT_M = 0.5
+MIN_CLEARANCE_M = 0.05
+MAX_TARGET_DRAWS = 500
+HOLD_STEPS = 240  # extra steps held after settling, so the read-back is the steady state
+
+
+def draw_targets(world: World, count: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """``count`` TCP poses of random joint vectors: TCP at least MIN_TCP_HEIGHT_M up, arm and the
+    joint path from home at least MIN_CLEARANCE_M from the scenery."""
+    home = np.asarray(world.config.arm.home_q, dtype=float)
+    targets = []
+    for _ in range(MAX_TARGET_DRAWS):
+        if len(targets) == count:
+            break
+        q = world.chain.random_configurations(rng, 1)[0]
+        T = world.chain.forward(q)
+        if T[2, 3] < MIN_TCP_HEIGHT_M or world.path_clearance(home, q) < MIN_CLEARANCE_M:
+            continue
+        targets.append(T)
+    if len(targets) < count:
+        raise ValueError(f"table3: drew {len(targets)} usable targets of {count} in {MAX_TARGET_DRAWS} tries")
+    return targets
+
+
+def drive_and_read(world: World, q) -> tuple[np.ndarray, bool, int]:
+    """From home, drive to ``q`` with position control, settle, hold; return (T_base_tcp read from
+    PyBullet, settled, steps)."""
+    world.arm.reset(world.config.arm.home_q)
+    move = world.arm.move_joints(q)
+    world.arm.command(world.arm.target, np.zeros(6))
+    world.step(HOLD_STEPS)
+    return world.arm.tcp_pose(), move.ok, move.steps + HOLD_STEPS
+
+
+def table3_rows(count: int = 5, seed: int = 0) -> tuple[list[dict], dict]:
+    rng = np.random.default_rng(seed)
+    cell = CellConfig(belt=None, bins=None)
+    rows = []
+    with World(cell, rng=rng) as world:
+        world.set_arm_collisions(False)
+        production = ProductionSolver(world.chain, tolerance=1e-10, rng=rng)
+        targets = draw_targets(world, count, rng)
+        home = np.asarray(cell.arm.home_q, dtype=float)
+        q0 = np.zeros(world.chain.dof)
+        for k, T in enumerate(targets):
+            row = {"test": k + 1, "target": T.tolist(), "target_xyz_m": T[:3, 3].tolist(),
+                   "target_rpy_rad": matrix_to_rpy(T[:3, :3]).tolist()}
+            results = {
+                "conventional": solve_conventional(world.chain, T, seed=q0, max_iterations=PAPER_ITERATIONS,
+                                                   tolerance=PAPER_TOLERANCE),
+                "proposed": solve_proposed(world.chain, T, seed=q0, max_iterations=PAPER_ITERATIONS,
+                                           tolerance=PAPER_TOLERANCE),
+                "production": production.solve(T, q0),
+            }
+            for name in SOLVERS:
+                r = results[name]
+                clearance = world.path_clearance(home, r.q)
+                T_sim, settled, steps = drive_and_read(world, r.q)
+                row[name] = {
+                    "eq38_sim": paper_metric(T, T_sim),
+                    "eq38_solver": r.paper_metric,
+                    "position_error_m": float(np.linalg.norm(T[:3, 3] - T_sim[:3, 3])),
+                    "angle_error_rad": angle_between(T[:3, :3], T_sim[:3, :3]),
+                    "solver_success": r.success, "iterations": r.iterations, "q": r.q.tolist(),
+                    "settled": settled, "steps": steps, "path_clearance_m": clearance,
+                }
+            rows.append(row)
+        meta = {"seed": seed, "renderer": world.renderer, "time_step_s": cell.time_step_s,
+                "hold_steps": HOLD_STEPS, "position_gain": cell.arm.position_gain}
+    return rows, meta
+
+
+def run_table3(count: int = 5, seed: int = 0, as_json: bool = False) -> list[dict]:
+    rows, meta = table3_rows(count, seed)
+    if as_json:
+        print(json.dumps(rows))
+        return rows
+    print(f"Table-3 in the simulated cell: {count} random reachable targets (seed {seed}); every solver starts "
+          "from q = 0; the arm is driven there under position control and the TCP read back from PyBullet.")
+    print("eq. 38 norm, target vs. simulated TCP (solver's own FK in brackets); paper's Coppelia values beside")
+    print(f"{'test':>4}  {'conventional':>24}  {'proposed':>24}  {'production':>24}  "
+          f"{'paper conv.':>11}  {'paper prop.':>11}")
+    for row in rows:
+        cells = [f"{row[n]['eq38_sim']:>10.3e} [{row[n]['eq38_solver']:>9.2e}]"
+                 + ("" if row[n]["solver_success"] else "*") for n in SOLVERS]
+        i = row["test"] - 1
+        paper = [f"{PAPER_TABLE3[n][i]:>11.3e}" if i < 5 else f"{'':>11}" for n in ("conventional", "proposed")]
+        print(f"{row['test']:>4}  " + "  ".join(f"{c:>24}" for c in cells) + "  " + "  ".join(paper))
+    for name in SOLVERS:
+        values = np.array([r[name]["eq38_sim"] for r in rows])
+        pos = np.array([r[name]["position_error_m"] for r in rows])
+        print(f"{name:>12}: eq. 38 mean {values.mean():.3e}, median {np.median(values):.3e}; position error "
+              f"max {pos.max() * 1e3:.3f} mm; solver converged {sum(r[name]['solver_success'] for r in rows)}"
+              f"/{len(rows)}")
+    conv = np.array([r["conventional"]["eq38_sim"] for r in rows])
+    prop = np.array([r["proposed"]["eq38_sim"] for r in rows])
+    print(f"proposed vs conventional: mean error reduced by {100 * (1 - prop.mean() / conv.mean()):.4f} % "
+          f"(paper: 99.84 %)")
+    print("* = the solver reported no convergence within its budget")
+    blocked = [(r["test"], n) for r in rows for n in SOLVERS if r[n]["path_clearance_m"] < 0]
+    if blocked:
+        print("joint paths through the floor (arm collisions off for this table): "
+              + ", ".join(f"test {t} {n}" for t, n in blocked))
+    return rows
