@@ -1,0 +1,87 @@
+"""``graspdemo eval-detector``: shipped weights on a dataset split, COCO mask AP and CPU time per frame.
+
+Two passes over the split: the AP pass runs the network at the COCO evaluation setting (score
+threshold 0.05, up to box_detections_per_img detections); the timing pass runs
+MaskRCNNDetector.detect() as the application does (score threshold 0.5, input conversion and
+mask thresholding included), one frame at a time, and reports the median [ms].
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from detectors.coco_dataset import CocoSegmentation
+from detectors.coco_eval import split_metrics
+from detectors.engine import predict
+from detectors.predictor import MaskRCNNDetector
+from detectors.weights_file import read_card
+
+# Issue 5's targets on the held-out test split at the camera's resolution.
+TARGETS = {"mask_ap50": (">=", 0.95), "mask_ap": (">=", 0.75), "agnostic_mask_ap50_heldout": (">=", 0.90),
+           "inference_ms_median": ("<=", 150.0)}
+EVAL_SCORE_THRESHOLD = 0.05
+
+
+def evaluate_detector(weights: str | Path, data: str | Path | None = None, split: str = "test", device: str = "cpu",
+                      max_frames: int | None = None, progress: bool = False) -> dict:
+    """Metrics of the weights file on ``split`` of ``data`` (default: the data dir in the model card)."""
+    detector = MaskRCNNDetector.load(weights, device=device)
+    if data is None:
+        card = read_card(weights) or {}
+        data = card.get("data", {}).get("dir")
+        if data is None:
+            raise ValueError(f"data: {weights} has no model card naming its dataset; pass --data DIR")
+    dataset = CocoSegmentation(data, split)
+    if tuple(dataset.classes) != detector.classes:
+        raise ValueError(f"data: {data} has classes {list(dataset.classes)}, the weights {list(detector.classes)}")
+    if len(dataset) and dataset.image_size_hw != detector.input_size_hw:
+        raise ValueError(f"data: {data}/{split} frames are {dataset.image_size_hw} (H, W); the weights were trained "
+                         f"at {detector.input_size_hw}")
+    if max_frames is not None:
+        keep = {im["id"] for im in dataset.images[:max_frames]}
+        dataset.images = dataset.images[:max_frames]
+        dataset.coco = {**dataset.coco, "images": dataset.images,
+                        "annotations": [a for a in dataset.coco["annotations"] if a["image_id"] in keep]}
+
+    deployed = detector.model.roi_heads.score_thresh
+    detector.model.roi_heads.score_thresh = EVAL_SCORE_THRESHOLD
+    try:
+        results, model_ms = predict(detector.model, dataset, detector.device, detector.mask_threshold,
+                                    progress=progress, desc="AP pass")
+    finally:
+        detector.model.roi_heads.score_thresh = deployed
+    metrics = split_metrics(dataset.coco, results, num_classes=len(dataset.classes))
+
+    times_ms, counts = [], []
+    for index in range(len(dataset)):
+        rgb = dataset.read_rgb(index)
+        t0 = time.perf_counter()
+        found = detector.detect(rgb)
+        times_ms.append((time.perf_counter() - t0) * 1000.0)
+        counts.append(len(found))
+    metrics.update({
+        "inference_ms_median": statistics.median(times_ms) if times_ms else None,
+        "inference_ms_p95": float(np.percentile(times_ms, 95)) if times_ms else None,
+        "detections_per_frame_mean": float(np.mean(counts)) if counts else None,
+        "model_ms_median_ap_pass": statistics.median(model_ms) if model_ms else None,
+        "weights": str(weights), "data": str(data), "split": split, "device": str(detector.device),
+        "torch_threads": torch.get_num_threads(), "input_size_hw": list(detector.input_size_hw),
+    })
+    return metrics
+
+
+def target_lines(metrics: dict) -> list[str]:
+    lines = []
+    for key, (op, bound) in TARGETS.items():
+        v = metrics.get(key)
+        if v is None:
+            lines.append(f"  {key:28s}        -   target {op} {bound}: not measurable on this split")
+            continue
+        ok = v >= bound if op == ">=" else v <= bound
+        lines.append(f"  {key:28s} {v:8.3f}   target {op} {bound}: {'met' if ok else 'NOT met'}")
+    return lines

@@ -1,0 +1,97 @@
+"""The real compact Mask R-CNN, built without weights: a 240x320 forward pass in train and eval mode."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from torchvision.ops import FrozenBatchNorm2d
+
+from detectors.model import BACKBONE_STRIDES, ModelConfig, build_from_config, build_model, count_parameters
+
+# Tests share these 2 cores with other jobs: with 2 intra-op threads and one core busy, OpenMP stalls make
+# the model several times slower; one thread keeps the suite well under a minute.
+torch.set_num_threads(1)
+
+H, W = 240, 320
+
+
+def one_frame_target():
+    masks = torch.zeros(2, H, W, dtype=torch.uint8)
+    masks[0, 40:100, 30:90] = 1
+    masks[1, 150:200, 200:300] = 1
+    boxes = torch.tensor([[30.0, 40.0, 90.0, 100.0], [200.0, 150.0, 300.0, 200.0]])
+    return {"boxes": boxes, "labels": torch.tensor([1, 2]), "masks": masks}
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.manual_seed(0)
+    return build_model(num_classes=3, image_size_hw=(H, W))
+
+
+def test_train_mode_gives_finite_losses(model):
+    model.train()
+    losses = model([torch.rand(3, H, W)], [one_frame_target()])
+    assert set(losses) == {"loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg"}
+    assert all(math.isfinite(float(v.detach())) for v in losses.values())
+    sum(losses.values()).backward()
+    assert all(p.grad is not None for p in model.backbone.body.parameters())  # nothing frozen
+
+
+def test_train_mode_accepts_a_frame_without_objects(model):
+    model.train()
+    empty = {"boxes": torch.zeros(0, 4), "labels": torch.zeros(0, dtype=torch.int64),
+             "masks": torch.zeros(0, H, W, dtype=torch.uint8)}
+    losses = model([torch.rand(3, H, W)], [empty])
+    assert all(math.isfinite(float(v.detach())) for v in losses.values())
+
+
+def test_eval_mode_returns_the_documented_structure(model):
+    model.eval()
+    with torch.inference_mode():
+        out = model([torch.rand(3, H, W)])
+    assert len(out) == 1
+    o = out[0]
+    n = len(o["scores"])
+    assert n <= model.config.box_detections_per_img
+    assert o["boxes"].shape == (n, 4) and o["labels"].dtype == torch.int64
+    assert o["masks"].shape == (n, 1, H, W)  # at the frame's resolution: no resize on the way out
+    assert torch.all((o["labels"] >= 1) & (o["labels"] <= 2))
+
+
+def test_frames_go_in_at_camera_resolution(model):
+    t = model.transform
+    assert (min(t.min_size), t.max_size) == (H, W)
+    images, _ = t([torch.rand(3, H, W)])
+    assert images.image_sizes == [(H, W)]  # neither up- nor downsampled (only padded to /32)
+
+
+def test_backbone_is_batchnorm_and_pyramid_reaches_stride_4(model):
+    modules = list(model.backbone.body.modules())
+    assert not any(isinstance(m, FrozenBatchNorm2d) for m in modules)  # an identity from random init
+    assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in modules) > 20
+    with torch.inference_mode():
+        feats = model.backbone(torch.zeros(1, 3, 256, 320))
+    strides = sorted(256 // f.shape[-2] for f in feats.values())
+    assert strides == [BACKBONE_STRIDES[n] for n in model.config.backbone_layers] + [64]
+    # One anchor size per pyramid level, the same number per location everywhere.
+    assert len(model.rpn.anchor_generator.sizes) == len(feats)
+    assert len(set(model.rpn.anchor_generator.num_anchors_per_location())) == 1
+
+
+def test_compact_size_fits_the_weights_budget(model):
+    assert count_parameters(model) * 4 < 25e6
+
+
+def test_config_round_trips_and_rejects_bad_fields():
+    c = ModelConfig(num_classes=7, image_size_hw=(480, 640), fpn_channels=64)
+    assert ModelConfig.from_dict(c.to_dict()) == c
+    assert count_parameters(build_from_config(c)) < count_parameters(build_model(7, (480, 640)))
+    with pytest.raises(ValueError, match="num_classes"):
+        ModelConfig(num_classes=1)
+    with pytest.raises(ValueError, match="anchor_sizes"):
+        ModelConfig(num_classes=3, anchor_sizes=(16, 32))
+    with pytest.raises(ValueError, match="unknown keys"):
+        ModelConfig.from_dict({"num_classes": 3, "fpn_width": 64})
