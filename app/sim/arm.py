@@ -22,6 +22,8 @@ from app.sim.config import ArmConfig
 from app.sim.trajectory import JointPath, joint_move, line_poses, waypoint_path
 from app.spatial import angle_between
 
+LIMIT_SLACK_RAD = 1e-9  # solvers clamp to the limits; allow their rounding
+
 
 @dataclass(frozen=True)
 class MoveResult:
@@ -77,7 +79,7 @@ class Arm:
 
     def reset(self, q) -> None:
         """Teleport to ``q`` at rest and hold it there (initial states, not motion)."""
-        q = self.chain.check_q(q)
+        q = self.check_limits(q)
         self.sim.set_joint_positions(self.body, self.joints, q)
         self.command(q, np.zeros(6))
 
@@ -117,9 +119,19 @@ class Arm:
                 self._step()
         return False, c.max_settle_steps
 
+    def check_limits(self, q, name: str = "q") -> np.ndarray:
+        """``q`` as (6,) floats, or ValueError naming the first axis outside its joint limits."""
+        q = self.chain.check_q(q, name=name)
+        outside = np.nonzero((q < self.chain.lower - LIMIT_SLACK_RAD) | (q > self.chain.upper + LIMIT_SLACK_RAD))[0]
+        if outside.size:
+            i = int(outside[0])
+            raise ValueError(f"{name}[{i}] ({self.chain.joint_names[i]}): got {q[i]:.4f} rad; expected within "
+                             f"[{self.chain.lower[i]:.4f}, {self.chain.upper[i]:.4f}]")
+        return np.clip(q, self.chain.lower, self.chain.upper)
+
     def move_joints(self, q_goal, speed_fraction: float | None = None, settle: bool = True) -> MoveResult:
         """Joint-space move to ``q_goal`` (6,) [rad], every axis within speed_fraction of its limit."""
-        q_goal = self.chain.check_q(q_goal)
+        q_goal = self.check_limits(q_goal, "q_goal")
         fraction = self.config.speed_fraction if speed_fraction is None else speed_fraction
         path = joint_move(self.target, q_goal, self.velocity_limits, self.sim.time_step_s, fraction)
         return self.follow(path, settle)

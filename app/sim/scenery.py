@@ -11,6 +11,8 @@ from app.sim.client import BulletClient
 from app.sim.config import JOINT1_XY_M, BinLayout
 
 FLOOR_RGBA = (0.78, 0.78, 0.74, 1.0)
+FLOOR_HALF_SIZE_M = 6.0
+FLOOR_HALF_THICKNESS_M = 0.05
 MAST_RGBA = (0.3, 0.3, 0.32, 1.0)
 # Bin colours: muted, distinct, none near the calibration sphere's green.
 BIN_RGBA = ((0.85, 0.55, 0.15, 1.0), (0.2, 0.35, 0.75, 1.0), (0.7, 0.2, 0.25, 1.0), (0.55, 0.4, 0.7, 1.0),
@@ -43,10 +45,12 @@ class Bin:
 
 def build_floor(sim: BulletClient) -> int:
     p = sim.p
-    col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=sim.id)
-    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[6.0, 6.0, 0.001], rgbaColor=FLOOR_RGBA,
-                              visualFramePosition=[0, 0, -0.001], physicsClientId=sim.id)
-    floor = p.createMultiBody(0.0, col, vis, [0, 0, 0], physicsClientId=sim.id)
+    # A thin slab whose top is z = 0, placed by its base position: the EGL renderer draws box
+    # visuals with a visualFramePosition offset measurably (1.4 mm) off.
+    half = [FLOOR_HALF_SIZE_M, FLOOR_HALF_SIZE_M, FLOOR_HALF_THICKNESS_M]
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=sim.id)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=FLOOR_RGBA, physicsClientId=sim.id)
+    floor = p.createMultiBody(0.0, col, vis, [0, 0, -FLOOR_HALF_THICKNESS_M], physicsClientId=sim.id)
     p.changeDynamics(floor, -1, lateralFriction=0.8, physicsClientId=sim.id)
     return floor
 
@@ -62,14 +66,20 @@ def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str)
     parts = [([sx / 2, sy / 2, w / 2], [0, 0, w / 2])]  # bottom, then the four walls
     parts += [([w / 2, sy / 2, h / 2], [side * (sx / 2 - w / 2), 0, h / 2]) for side in (1, -1)]
     parts += [([sx / 2, w / 2, h / 2], [0, side * (sy / 2 - w / 2), h / 2]) for side in (1, -1)]
-    halves = [hx for hx, _ in parts]
-    offsets = [o for _, o in parts]
     rgba = BIN_RGBA[index % len(BIN_RGBA)]
-    col = p.createCollisionShapeArray([p.GEOM_BOX] * 5, halfExtents=halves, collisionFramePositions=offsets,
-                                      physicsClientId=sim.id)
-    vis = p.createVisualShapeArray([p.GEOM_BOX] * 5, halfExtents=halves, visualFramePositions=offsets,
-                                   rgbaColors=[rgba] * 5, physicsClientId=sim.id)
-    body = p.createMultiBody(0.0, col, vis, [cx, cy, 0.0], physicsClientId=sim.id)
+    # Bottom as the base, walls as fixed links placed by linkPositions: no visualFramePosition
+    # offsets, which the EGL renderer draws millimetres off (measured against TinyRenderer).
+    cols = [p.createCollisionShape(p.GEOM_BOX, halfExtents=h, physicsClientId=sim.id) for h, _ in parts]
+    vis = [p.createVisualShape(p.GEOM_BOX, halfExtents=h, rgbaColor=rgba, physicsClientId=sim.id) for h, _ in parts]
+    bottom = np.array(parts[0][1])
+    walls = range(1, len(parts))
+    body = p.createMultiBody(
+        0.0, cols[0], vis[0], [cx, cy, float(bottom[2])], linkMasses=[0.0] * len(walls),
+        linkCollisionShapeIndices=[cols[i] for i in walls], linkVisualShapeIndices=[vis[i] for i in walls],
+        linkPositions=[(np.array(parts[i][1]) - bottom).tolist() for i in walls],
+        linkOrientations=[[0, 0, 0, 1]] * len(walls), linkInertialFramePositions=[[0, 0, 0]] * len(walls),
+        linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(walls), linkParentIndices=[0] * len(walls),
+        linkJointTypes=[p.JOINT_FIXED] * len(walls), linkJointAxis=[[0, 0, 1]] * len(walls), physicsClientId=sim.id)
     return Bin(body, class_name, (cx, cy), h, (sx - 2 * w, sy - 2 * w))
 
 
