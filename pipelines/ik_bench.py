@@ -29,7 +29,7 @@ from app.kinematics import load_robot, robot_urdf
 TOLERANCES = (1e-5, 1e-10)
 SEED_MODES = ("nominal", "random-restarts")
 PAPER_MAX_ITERATIONS = 100
-RESTART_ATTEMPTS = 10  # for solvers without restarts of their own, in random-restarts mode
+RESTART_ATTEMPTS = 3  # random seeds for solvers without restarts of their own (random-restarts mode)
 LIMIT_SLACK = 1e-9
 
 
@@ -37,8 +37,8 @@ LIMIT_SLACK = 1e-9
 class BenchConfig:
     robots: tuple[str, ...] = ("irb4600", "kuka_iiwa", "franka_panda")
     poses: int = 10_000
-    paper_poses: int = 200  # numpy paper methods and PyBullet are slow: a subsample of the same targets
-    symbolic_poses: int = 20  # 20 ms per iteration: nominal seeds only
+    paper_poses: int = 100  # numpy paper methods and PyBullet are slow: a subsample of the same targets
+    symbolic_poses: int = 10  # 20 ms per iteration: nominal seeds only
     seed: int = 0
     solvers: tuple[str, ...] = ("production", "trac-ik", "pybullet", "conventional", "proposed", "symbolic")
     batched: bool = True

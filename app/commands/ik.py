@@ -78,9 +78,9 @@ def register(sub) -> None:
     b = sub.add_parser("ik-bench", help="IK benchmark (TRAC-IK's protocol) against TRAC-IK and PyBullet")
     _add_robot_args(b, "all three")
     b.add_argument("--poses", type=int, default=10_000, help="configurations per robot (default 10000)")
-    b.add_argument("--paper-poses", type=int, default=500,
-                   help="subsample for the numpy paper methods and PyBullet (default 500)")
-    b.add_argument("--symbolic-poses", type=int, default=100, help="subsample for the symbolic method (default 100)")
+    b.add_argument("--paper-poses", type=int, default=100,
+                   help="subsample for the numpy paper methods and PyBullet (default 100)")
+    b.add_argument("--symbolic-poses", type=int, default=10, help="subsample for the symbolic method (default 10)")
     b.add_argument("--solvers", default=None, help="comma-separated subset of solvers")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--json", type=Path, metavar="OUT", help="write the rows as JSON")
