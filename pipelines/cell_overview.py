@@ -47,6 +47,10 @@ def render_overview(out, seed: int = 0) -> dict:
         u, v = (int(round(x)) for x in eye_uv[0])
         cv2.circle(overview, (u, v), 10, (0, 0, 255), 2)
         cv2.putText(overview, "RGB-D camera", (u + 14, v + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 2)
+        pick_uv, _ = pinhole.project(K_view, pinhole.transform_points(np.linalg.inv(T_view), world.conveyor.pick_point))
+        pu, pv = (int(round(x)) for x in pick_uv[0])
+        cv2.drawMarker(overview, (pu, pv), (0, 200, 255), cv2.MARKER_TILTED_CROSS, 14, 2)
+        cv2.putText(overview, "pick zone", (pu + 12, pv + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 120, 200), 2)
         for name, b in world.bins.items():
             bu, bv = (int(round(x)) for x in pinhole.project(
                 K_view, pinhole.transform_points(np.linalg.inv(T_view), [*b.centre_xy_m, b.rim_height_m]))[0][0])

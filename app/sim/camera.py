@@ -91,11 +91,13 @@ class RGBDCamera:
         self._view = pinhole.view_matrix_gl(self.T_base_cam)
         self._projection = pinhole.projection_matrix_gl(c.width_px, c.height_px, c.fovy_deg, c.near_m, c.far_m)
         self.frames = 0
-        self.render_seconds = 0.0  # wall time spent rendering, for the fps report only
+        self.render_seconds = 0.0  # wall time spent rendering after the first frame (fps report only)
+        self.first_frame_s = float("nan")  # the first frame also sets up the renderer
 
     @property
     def fps(self) -> float:
-        return self.frames / self.render_seconds if self.render_seconds > 0 else float("nan")
+        """Frames per second of wall time, over the frames after the first (NaN before two frames)."""
+        return (self.frames - 1) / self.render_seconds if self.render_seconds > 0 else float("nan")
 
     def render(self, step: int = 0, noise: bool = True) -> CameraFrame:
         """Render the current state; noise (if configured) is drawn from the world's generator."""
@@ -103,7 +105,11 @@ class RGBDCamera:
         start = time.perf_counter()
         rgb, depth_m, segmentation = render_rgbd(self.sim, self.renderer, self._view, self._projection,
                                                  c.width_px, c.height_px, c.near_m, c.far_m)
-        self.render_seconds += time.perf_counter() - start
+        elapsed = time.perf_counter() - start
+        if self.frames == 0:
+            self.first_frame_s = elapsed
+        else:
+            self.render_seconds += elapsed
         self.frames += 1
         if noise:
             rgb, depth_m = self._add_noise(rgb, depth_m, segmentation)
