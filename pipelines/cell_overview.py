@@ -11,6 +11,7 @@ import numpy as np
 
 from app.paths import REPO_ROOT
 from app.sim import CellConfig, SpawnSchedule, World, pinhole
+from app.sim.arm import top_down_pose
 from app.sim.camera import render_rgbd
 
 OVERVIEW_EYE_M = (-1.6, -3.6, 3.4)
@@ -20,21 +21,13 @@ OVERVIEW_SIZE_PX = (960, 720)
 SETTLE_STEPS = 1200  # objects flow onto the belt before the picture is taken
 
 
-def tcp_above(point, height_m: float) -> np.ndarray:
-    """T_base_tcp with the approach axis (tcp z) pointing down, ``height_m`` above ``point``."""
-    T = np.eye(4)
-    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    T[:3, 3] = np.asarray(point, dtype=float) + np.array([0.0, 0.0, height_m])
-    return T
-
-
 def render_overview(out, seed: int = 0) -> dict:
     import cv2
 
     with World(CellConfig(), rng=np.random.default_rng(seed)) as world:
         world.schedule(SpawnSchedule(count=8, spacing_m=0.35))
         world.step(SETTLE_STEPS)
-        move = world.arm.move_to_pose(tcp_above(world.conveyor.pick_point, 0.35))
+        move = world.arm.move_to_pose(top_down_pose(world.conveyor.pick_point + [0.0, 0.0, 0.35]))
         frame = world.camera.render(world.steps)
         W, H = OVERVIEW_SIZE_PX
         T_view = pinhole.look_at(OVERVIEW_EYE_M, OVERVIEW_TARGET_M)

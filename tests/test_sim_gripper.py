@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 
 from app.sim import BeltConfig, CellConfig, World
+from app.sim.arm import top_down_pose
+from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 
 SPEED_LIMIT_SLACK = 1.05  # measured joint speed may overshoot the planned profile this much
 LINE_DEVIATION_M = 2e-3  # TCP distance from the commanded straight line during a linear move
@@ -15,10 +17,7 @@ FINGERTIP_CLEARANCE_M = 0.015  # the fingertips stop this far above the belt
 
 
 def tcp_down(point) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    T[:3, 3] = point
-    return T
+    return top_down_pose(point)
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +81,7 @@ def test_gripper_holds_a_1kg_box_through_a_fast_transfer(world):
     box = world.spawn("box", belt_top[:2], size=BOX_SIZE_M, mass_kg=BOX_MASS_KG, rgb=(0.9, 0.2, 0.2))
     world.step(60)
     centre = world.object_pose(box.body)[:3, 3]
-    grasp_height = belt_top[2] + FINGERTIP_CLEARANCE_M + 0.03  # the TCP sits 0.03 m above the fingertips
+    grasp_height = belt_top[2] + FINGERTIP_CLEARANCE_M + FINGERTIP_BEYOND_TCP_M
     assert arm.move_to_pose(tcp_down([*centre[:2], grasp_height + 0.3])).ok
     assert gripper.open().opening_m == pytest.approx(gripper.travel_m, abs=1e-3)
     assert arm.move_linear(tcp_down([*centre[:2], grasp_height])).ok

@@ -5,7 +5,7 @@ Public surface::
     World(CellConfig, rng)         the cell, a context manager: arm, gripper, conveyor, bins, camera
     CellConfig, BeltConfig, CameraConfig, BinLayout, ArmConfig, GripperConfig, SphereToolConfig
     CameraFrame                    rgb, depth_m, segmentation, K, T_base_cam (OpenCV axes)
-    MoveResult, GripResult         what arm and gripper motions return
+    MoveResult, GripResult         what arm and gripper motions return; top_down_pose(point, yaw)
     OBJECT_CLASSES, SpawnSchedule, SpawnedObject
     BulletClient                   the raw connection (DIRECT mode, client id on every call)
 
@@ -20,7 +20,7 @@ from app.sim.client import BulletClient
 # Name -> module; imported on first use so `from app.sim import BulletClient` stays light
 # (the arm pulls in the numba-compiled IK).
 _LAZY = {
-    "Arm": "arm", "MoveResult": "arm", "CameraFrame": "camera", "RGBDCamera": "camera",
+    "Arm": "arm", "MoveResult": "arm", "top_down_pose": "arm", "CameraFrame": "camera", "RGBDCamera": "camera",
     "ArmConfig": "config", "BeltConfig": "config", "BinLayout": "config", "CameraConfig": "config",
     "CellConfig": "config", "GripperConfig": "config", "SphereToolConfig": "config",
     "Gripper": "gripper", "GripResult": "gripper", "OBJECT_CLASSES": "objects", "ObjectClass": "objects",

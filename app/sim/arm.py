@@ -25,6 +25,16 @@ from app.spatial import angle_between
 LIMIT_SLACK_RAD = 1e-9  # solvers clamp to the limits; allow their rounding
 
 
+def top_down_pose(point_m, yaw_rad: float = 0.0) -> np.ndarray:
+    """T_base_tcp with the TCP at ``point_m`` (3,) [m] and the approach axis (tcp z) pointing down;
+    ``yaw_rad`` turns the jaw direction (tcp y) about the vertical, 0 = jaws along the base's -y."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    T = np.eye(4)
+    T[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = np.asarray(point_m, dtype=float)
+    return T
+
+
 @dataclass(frozen=True)
 class MoveResult:
     """How a move ended. ok: reached and settled; reason: why not ('' when ok); steps: physics

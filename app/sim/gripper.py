@@ -18,8 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.kinematics.urdf_export import GRIPPER
 from app.sim.client import BulletClient
 from app.sim.config import GripperConfig
+
+# The finger tips reach this far past the TCP along the approach axis [m] (palm + finger - TCP depth).
+FINGERTIP_BEYOND_TCP_M = GRIPPER.palm_size[2] + GRIPPER.finger_size[2] - GRIPPER.tcp_depth
 
 CLOSED_EMPTY_M = 0.002  # finger opening below which a closed gripper holds nothing
 PAD_STIFFNESS_N_PER_M = 1e6
