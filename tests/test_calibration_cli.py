@@ -69,7 +69,7 @@ def test_calibrate_dlt(tmp_path, capsys):
     [
         (["calibrate", "--points", str(EXAMPLE_JSON), "--method", "svd"], "valid methods: regression"),
         (["calibrate"], "--points FILE is required"),
-        (["calibrate", "--sim"], "--sim needs the simulated cell"),
+        (["calibrate", "--sim", "--poses", "3"], "expected an integer >= 4"),
         (["calibrate", "--points", str(EXAMPLE_DLT), "--method", "umeyama"], "needs camera-frame points"),
         (["calibrate", "--points", str(EXAMPLE_JSON), "--method", "dlt"], "dlt: needs pixel"),
     ],

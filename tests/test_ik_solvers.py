@@ -85,7 +85,7 @@ def test_batched_solver_matches_targets(robot):
     chain = load_robot(robot)
     rng = np.random.default_rng(0)
     targets = chain.forward_batch(chain.random_configurations(rng, BENCH_POSES))
-    res = solve_batch(chain, targets, rng=np.random.default_rng(1), tolerance=PRODUCTION_TOL, max_iterations=600)
+    res = solve_batch(chain, targets, rng=np.random.default_rng(1), tolerance=PRODUCTION_TOL)
     assert res.solve_rate >= TARGET_RATE[robot]
     reached = chain.forward_batch(res.q)
     ok = res.success
