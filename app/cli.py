@@ -13,6 +13,7 @@ COMMAND_MODULES = (
     "app.commands.calibrate",
     "app.commands.paper",
     "app.commands.perception",
+    "app.commands.dataset",
 )
 
 
