@@ -1,0 +1,147 @@
+"""What an episode records: one row per pick, the episode's totals, and the merge over episodes.
+
+Everything here is plain data (JSON-ready). Wall-clock fields are named ``*_wall*`` or
+``wall_*`` / ``real_time_factor`` / ``render_fps``, so the determinism check can drop them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+WALL_KEYS = ("wall_s", "cycle_s_wall", "real_time_factor", "render_fps", "wall_s_per_pick", "calibration_wall_s",
+             "video_wall_s")
+
+
+@dataclass
+class PickRecord:
+    """One object handled (or not).
+
+    body/true_class: the simulator's ground truth (evaluation only); class_name/score: what the
+    detector said; outcome: "placed" (in the bin of ``placed_bin``), "dropped" (released
+    outside every bin), "grasp_failed" (every attempt), "unreachable" (IK or motion), "not_detected",
+    "missed" (passed the pick zone unhandled); correct: placed in the bin of its true class.
+    """
+
+    index: int
+    body: int
+    true_class: str
+    class_name: str = ""
+    score: float = float("nan")
+    outcome: str = "missed"
+    correct: bool = False
+    placed_bin: str = ""
+    attempts: int = 0
+    grasp_T_base_tcp: list | None = None
+    grasp_width_m: float = float("nan")
+    grasp_error_m: float = float("nan")
+    ik_iterations: int = 0
+    ik_position_error_m: float = float("nan")
+    ik_angle_error_rad: float = float("nan")
+    reason: str = ""
+    start_s_sim: float = float("nan")
+    cycle_s_sim: float = float("nan")
+    cycle_s_wall: float = float("nan")
+    phases_s_sim: dict = field(default_factory=dict)
+
+
+def _clean(value):
+    """JSON-safe: NaN/inf -> None, numpy scalars -> Python numbers."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def pick_dict(record: PickRecord) -> dict:
+    return _clean(asdict(record))
+
+
+def write_json(path: Path, data: dict) -> Path:
+    """Write atomically (a partial file never replaces a finished one)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_clean(data), indent=1))
+    os.replace(tmp, path)
+    return path
+
+
+def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: float) -> dict:
+    """Per-episode figures from the pick rows: rates over all ``objects`` fed onto the belt."""
+    placed = [p for p in picks if p.outcome == "placed"]
+    correct = [p for p in placed if p.correct]
+    cycles = [p.cycle_s_sim for p in picks if p.outcome in ("placed", "dropped") and np.isfinite(p.cycle_s_sim)]
+    walls = [p.cycle_s_wall for p in picks if p.outcome in ("placed", "dropped") and np.isfinite(p.cycle_s_wall)]
+    outcomes: dict[str, int] = {}
+    for p in picks:
+        outcomes[p.outcome] = outcomes.get(p.outcome, 0) + 1
+    unhandled = objects - len(picks)
+    if unhandled:
+        outcomes["not_reached"] = unhandled
+    return {
+        "objects": objects,
+        "placed": len(placed),
+        "placed_correct": len(correct),
+        "placed_correct_rate": len(correct) / objects if objects else float("nan"),
+        "missed": sum(1 for p in picks if p.outcome != "placed") + unhandled,
+        "outcomes": outcomes,
+        "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
+        "mean_cycle_s_wall": float(np.mean(walls)) if walls else float("nan"),
+        "picks_per_hour_sim": 3600.0 * len(correct) / sim_s if sim_s > 0 else float("nan"),
+        "sim_s": sim_s,
+        "wall_s": wall_s,
+        "wall_s_per_pick": wall_s / max(len(picks), 1),
+        "real_time_factor": sim_s / wall_s if wall_s > 0 else float("nan"),
+    }
+
+
+def without_wall_clock(data):
+    """A copy with every wall-clock field removed (for determinism checks)."""
+    if isinstance(data, dict):
+        return {k: without_wall_clock(v) for k, v in data.items() if k not in WALL_KEYS and k != "outputs"}
+    if isinstance(data, list):
+        return [without_wall_clock(v) for v in data]
+    return data
+
+
+def merge(episodes: list[dict]) -> dict:
+    """One summary over episodes: totals, rates over all objects, means over all picks."""
+    objects = sum(e["objects"] for e in episodes)
+    correct = sum(e["placed_correct"] for e in episodes)
+    cycles = [p["cycle_s_sim"] for e in episodes for p in e["picks"]
+              if p["outcome"] in ("placed", "dropped") and p["cycle_s_sim"] is not None]
+    picks = sum(len(e["picks"]) for e in episodes)
+    wall = sum(e["wall_s"] for e in episodes)
+    sim = sum(e["sim_s"] for e in episodes)
+    outcomes: dict[str, int] = {}
+    for e in episodes:
+        for k, v in e["outcomes"].items():
+            outcomes[k] = outcomes.get(k, 0) + v
+    return _clean({
+        "scenario": episodes[0]["scenario"] if episodes else "",
+        "episodes": len(episodes),
+        "seeds": [e["seed"] for e in episodes],
+        "objects": objects,
+        "placed_correct": correct,
+        "placed_correct_rate": correct / objects if objects else float("nan"),
+        "outcomes": outcomes,
+        "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
+        "picks_per_hour_sim": 3600.0 * correct / sim if sim > 0 else float("nan"),
+        "wall_s": wall,
+        "wall_s_per_pick": wall / max(picks, 1),
+        "real_time_factor": sim / wall if wall > 0 else float("nan"),
+        "success": all(e["success"]["met"] for e in episodes),
+        "calibration_error_mm_max": max((e["calibration"].get("translation_error_mm") or 0.0) for e in episodes)
+        if episodes else None,
+        "outputs": [path for e in episodes for path in e["outputs"].values()],
+    })

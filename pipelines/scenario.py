@@ -1,0 +1,378 @@
+"""Scenario files: what one episode runs, as frozen dataclasses validated once, on load.
+
+A scenario is a TOML file (scenarios/NAME.toml, or any path) with the tables below; every key is
+optional and defaults to the default cell. Unknown keys, wrong types and out-of-range values
+raise ValueError naming the key (``belt.speed_mps``), the value and the valid choices.
+
+    name, description, detector ("oracle" | "maskrcnn"), time_limit_s (simulated)
+    [robot]        model, speed_fraction
+    [camera]       eye_m, target_m, fovy_deg, width_px, height_px, depth_noise_m_at_1m, rgb_noise_std, renderer
+    [belt]         speed_mps, stop_at_pick_zone, pick_offset_m
+    [objects]      count, classes, spacing_m, lateral_jitter_m
+    [bins]         classes (one bin each, in angle order), angles_deg, radius_m
+    [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
+    [grasp]        approach_height_m, lift_height_m, descend_speed_mps, force_n, retries, fingertip_clearance_m
+    [video]        every_steps, width_px, height_px
+    [success]      min_placed_correct_rate, max_mean_cycle_s_sim, max_missed
+
+See docs/episodes.md for each field's meaning and units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from app.calibration import METHODS
+from app.paths import REPO_ROOT
+from app.sim.config import RENDERERS
+from app.sim.objects import OBJECT_CLASSES
+
+SCENARIO_DIR = REPO_ROOT / "scenarios"
+DETECTORS = ("oracle", "maskrcnn")
+ROBOTS = ("irb4600", "kuka_iiwa", "franka_panda")
+CALIBRATION_MODES = ("sim", "file")
+
+
+def _fail(key: str, value, expected: str) -> None:
+    raise ValueError(f"{key}: got {value!r}; expected {expected}")
+
+
+def _in(key: str, value, choices) -> None:
+    if value not in choices:
+        _fail(key, value, f"one of {', '.join(map(str, choices))}")
+
+
+def _range(key: str, value, lo=None, hi=None, lo_open=False) -> None:
+    ok = (math.isfinite(value) and (lo is None or (value > lo if lo_open else value >= lo))
+          and (hi is None or value <= hi))
+    if not ok:
+        left = "-inf" if lo is None else f"{lo}"
+        _fail(key, value, f"a number in {'(' if lo_open else '['}{left}, {hi if hi is not None else 'inf'}]")
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """model: "irb4600" (the paper's arm) or a 7-DOF arm from pybullet_data ("kuka_iiwa",
+    "franka_panda"); speed_fraction: share of each axis' speed limit joint moves use, (0, 1]."""
+
+    model: str = "irb4600"
+    speed_fraction: float = 1.0
+
+    def check(self, p: str) -> None:
+        _in(f"{p}.model", self.model, ROBOTS)
+        _range(f"{p}.speed_fraction", self.speed_fraction, 0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """The cell camera: eye and target [m] in the robot base frame, optics, noise, renderer."""
+
+    eye_m: tuple[float, float, float] = (1.9, 0.0, 2.1)
+    target_m: tuple[float, float, float] = (1.0, 0.0, 0.8)
+    fovy_deg: float = 60.0
+    width_px: int = 640
+    height_px: int = 480
+    depth_noise_m_at_1m: float = 0.0
+    rgb_noise_std: float = 0.0
+    renderer: str = "auto"
+
+    def check(self, p: str) -> None:
+        _range(f"{p}.fovy_deg", self.fovy_deg, 10.0, 120.0)
+        for name in ("width_px", "height_px"):
+            _range(f"{p}.{name}", getattr(self, name), 64, 2048)
+        _range(f"{p}.depth_noise_m_at_1m", self.depth_noise_m_at_1m, 0.0, 0.05)
+        _range(f"{p}.rgb_noise_std", self.rgb_noise_std, 0.0, 50.0)
+        _in(f"{p}.renderer", self.renderer, RENDERERS)
+
+
+@dataclass(frozen=True)
+class BeltSpec:
+    """speed_mps: belt speed; stop_at_pick_zone: a light barrier stops the belt when an object
+    reaches the pick zone (restarted once the object is lifted); pick_offset_m: the pick zone's
+    distance downstream of the belt centre [m]."""
+
+    speed_mps: float = 0.2
+    stop_at_pick_zone: bool = True
+    pick_offset_m: float = 0.0
+
+    def check(self, p: str) -> None:
+        _range(f"{p}.speed_mps", self.speed_mps, 0.0, 1.0, lo_open=True)
+        _range(f"{p}.pick_offset_m", self.pick_offset_m, -0.5, 0.5)
+
+
+@dataclass(frozen=True)
+class ObjectsSpec:
+    """count objects of ``classes`` (drawn uniformly, seeded), ``spacing_m`` apart along the belt
+    (measured by belt travel: a stopped belt feeds nothing), ``lateral_jitter_m`` across it."""
+
+    count: int = 6
+    classes: tuple[str, ...] = ("box", "cylinder")
+    spacing_m: float = 0.4
+    lateral_jitter_m: float = 0.08
+
+    def check(self, p: str) -> None:
+        _range(f"{p}.count", self.count, 1, 1000)
+        if not self.classes:
+            _fail(f"{p}.classes", list(self.classes), f"at least one of {', '.join(OBJECT_CLASSES)}")
+        for name in self.classes:
+            _in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+        _range(f"{p}.spacing_m", self.spacing_m, 0.05, 5.0)
+        _range(f"{p}.lateral_jitter_m", self.lateral_jitter_m, 0.0, 0.15)
+
+
+@dataclass(frozen=True)
+class BinsSpec:
+    """One bin per class (bin i collects classes[i]) on an arc of ``radius_m`` around joint 1 at
+    ``angles_deg``. Empty classes: the objects' classes, in their order."""
+
+    classes: tuple[str, ...] = ()
+    angles_deg: tuple[float, ...] = (125.0, 235.0, 160.0, 200.0, 270.0, 90.0)
+    radius_m: float = 1.45
+
+    def check(self, p: str) -> None:
+        for name in self.classes:
+            _in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+        if len(set(self.classes)) != len(self.classes):
+            _fail(f"{p}.classes", list(self.classes), "distinct class names")
+        for a in self.angles_deg:
+            _range(f"{p}.angles_deg", a, -360.0, 360.0)
+        _range(f"{p}.radius_m", self.radius_m, 0.8, 2.2)
+
+
+@dataclass(frozen=True)
+class CalibrationSpec:
+    """mode "sim": calibrate in the cell first (the sphere tool, ``poses`` poses, depth noise
+    sigma at 1 m [mm], estimator ``method``); "file": read ``file`` (docs/calibration.md)."""
+
+    mode: str = "sim"
+    poses: int = 4
+    depth_noise_mm: float = 0.0
+    method: str = "umeyama-ransac"
+    file: str = ""
+
+    def check(self, p: str) -> None:
+        _in(f"{p}.mode", self.mode, CALIBRATION_MODES)
+        _range(f"{p}.poses", self.poses, 4, 50)
+        _range(f"{p}.depth_noise_mm", self.depth_noise_mm, 0.0, 10.0)
+        _in(f"{p}.method", self.method, tuple(METHODS))
+        if self.mode == "file" and not self.file:
+            _fail(f"{p}.file", self.file, "a calibration file path when mode = \"file\"")
+
+
+@dataclass(frozen=True)
+class GraspSpec:
+    """approach_height_m: the pre-grasp pose above the grasp [m]; lift_height_m: lift above the
+    belt before the carry; descend_speed_mps: linear descend and lift speed; force_n: grip force
+    per finger; retries: further attempts after a failed grasp; fingertip_clearance_m: the finger
+    tips stay this far above the belt."""
+
+    approach_height_m: float = 0.1
+    lift_height_m: float = 0.25
+    descend_speed_mps: float = 0.5
+    force_n: float = 100.0
+    retries: int = 1
+    fingertip_clearance_m: float = 0.012
+
+    def check(self, p: str) -> None:
+        _range(f"{p}.approach_height_m", self.approach_height_m, 0.03, 0.5)
+        _range(f"{p}.lift_height_m", self.lift_height_m, 0.05, 0.6)
+        _range(f"{p}.descend_speed_mps", self.descend_speed_mps, 0.05, 1.5)
+        _range(f"{p}.force_n", self.force_n, 1.0, 200.0)
+        _range(f"{p}.retries", self.retries, 0, 5)
+        _range(f"{p}.fingertip_clearance_m", self.fingertip_clearance_m, 0.0, 0.05)
+
+
+@dataclass(frozen=True)
+class VideoSpec:
+    """A video frame every ``every_steps`` physics steps, each view ``width_px`` x ``height_px``."""
+
+    every_steps: int = 24
+    width_px: int = 320
+    height_px: int = 240
+
+    def check(self, p: str) -> None:
+        _range(f"{p}.every_steps", self.every_steps, 1, 2400)
+        for name in ("width_px", "height_px"):
+            v = getattr(self, name)
+            _range(f"{p}.{name}", v, 64, 1280)
+            if v % 16:
+                _fail(f"{p}.{name}", v, "a multiple of 16 (H.264 macro blocks)")
+
+
+@dataclass(frozen=True)
+class SuccessSpec:
+    """The episode succeeds when the share placed in the right bin, the mean cycle time and the
+    number of missed objects are within these."""
+
+    min_placed_correct_rate: float = 1.0
+    max_mean_cycle_s_sim: float = 8.0
+    max_missed: int = 0
+
+    def check(self, p: str) -> None:
+        _range(f"{p}.min_placed_correct_rate", self.min_placed_correct_rate, 0.0, 1.0)
+        _range(f"{p}.max_mean_cycle_s_sim", self.max_mean_cycle_s_sim, 0.0, 600.0, lo_open=True)
+        _range(f"{p}.max_missed", self.max_missed, 0, 1000)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One episode's setting. time_limit_s: simulated seconds after calibration."""
+
+    name: str = "default"
+    description: str = ""
+    detector: str = "oracle"
+    time_limit_s: float = 120.0
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    camera: CameraSpec = field(default_factory=CameraSpec)
+    belt: BeltSpec = field(default_factory=BeltSpec)
+    objects: ObjectsSpec = field(default_factory=ObjectsSpec)
+    bins: BinsSpec = field(default_factory=BinsSpec)
+    calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
+    grasp: GraspSpec = field(default_factory=GraspSpec)
+    video: VideoSpec = field(default_factory=VideoSpec)
+    success: SuccessSpec = field(default_factory=SuccessSpec)
+
+    def check(self, p: str = "") -> None:
+        _in("detector", self.detector, DETECTORS)
+        _range("time_limit_s", self.time_limit_s, 1.0, 36000.0)
+        classes = self.bin_classes
+        missing = [c for c in self.objects.classes if c not in classes]
+        if missing:
+            _fail("bins.classes", list(classes), f"a bin for every object class (missing {', '.join(missing)})")
+        if len(classes) > len(self.bins.angles_deg):
+            _fail("bins.angles_deg", list(self.bins.angles_deg), f"at least {len(classes)} angles (one per bin)")
+
+    @property
+    def bin_classes(self) -> tuple[str, ...]:
+        return self.bins.classes or tuple(dict.fromkeys(self.objects.classes))
+
+    def replace(self, **sections) -> Scenario:
+        """A copy with top-level fields or whole sections replaced (``objects={"count": 2}``
+        merges into the section); validated again."""
+        data = to_dict(self)
+        for key, value in sections.items():
+            if isinstance(value, dict):
+                data[key] = {**data[key], **value}
+            else:
+                data[key] = value
+        return from_dict(data, source=f"{self.name} (replaced {', '.join(sections)})")
+
+
+# -- loading ---------------------------------------------------------------------------------
+def _type_name(tp) -> str:
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        inner = _type_name(args[0])
+        return f"a list of {inner}s" if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} {inner}s"
+    return {float: "number", int: "integer", str: "string", bool: "boolean (true/false)"}.get(tp, str(tp))
+
+
+def _convert(key: str, value, tp):
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list):
+            _fail(key, value, _type_name(tp))
+        if not (len(args) == 2 and args[1] is Ellipsis) and len(value) != len(args):
+            _fail(key, value, _type_name(tp))
+        return tuple(_convert(key, v, args[0]) for v in value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            _fail(key, value, _type_name(tp))
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            _fail(key, value, _type_name(tp))
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            _fail(key, value, _type_name(tp))
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            _fail(key, value, _type_name(tp))
+        return value
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            _fail(key, value, f"a table with keys {', '.join(f.name for f in dataclasses.fields(tp))}")
+        return _build(tp, value, key)
+    raise TypeError(f"scenario schema: unsupported type {tp!r} for {key}")  # a schema bug, not input
+
+
+def _build(cls, table: dict, prefix: str):
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    for key in table:
+        if key not in names:
+            where = f"{prefix}.{key}" if prefix else key
+            raise ValueError(f"{where}: unknown key; valid keys{' in [' + prefix + ']' if prefix else ''}: "
+                             f"{', '.join(names)}")
+    kwargs = {}
+    for name in names:
+        if name in table:
+            tp = hints[name]
+            if isinstance(tp, types.UnionType):
+                tp = typing.get_args(tp)[0]
+            kwargs[name] = _convert(f"{prefix}.{name}" if prefix else name, table[name], tp)
+    obj = cls(**kwargs)
+    obj.check(prefix)
+    return obj
+
+
+def from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    """A validated Scenario from a parsed TOML table."""
+    del source  # callers prefix errors with it
+    return _build(Scenario, data, "")
+
+
+def to_dict(scenario) -> dict:
+    """Plain data (lists for tuples), the inverse of :func:`from_dict`."""
+    def plain(v):
+        if dataclasses.is_dataclass(v):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, tuple):
+            return [plain(x) for x in v]
+        return v
+
+    return plain(scenario)
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenario files in scenarios/, sorted."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def scenario_path(name_or_file: str | Path) -> Path:
+    """scenarios/NAME.toml for a bare name, else the path itself; ValueError listing the names."""
+    text = str(name_or_file)
+    if text.endswith(".toml") or "/" in text or Path(text).is_file():
+        path = Path(text)
+        if not path.is_file():
+            raise ValueError(f"scenario: file {text!r} not found")
+        return path
+    path = SCENARIO_DIR / f"{text}.toml"
+    if not path.is_file():
+        raise ValueError(f"scenario: unknown name {text!r}; valid names: {', '.join(shipped_scenarios())} "
+                         "(or a path to a .toml file)")
+    return path
+
+
+def load_scenario(name_or_file: str | Path = "default") -> Scenario:
+    """Read and validate a scenario by NAME (scenarios/NAME.toml) or FILE."""
+    path = scenario_path(name_or_file)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"scenario {path}: not valid TOML ({exc})") from exc
+    data.setdefault("name", path.stem)
+    try:
+        return from_dict(data, source=str(path))
+    except ValueError as exc:
+        raise ValueError(f"scenario {path.name}: {exc}") from exc
