@@ -1,0 +1,533 @@
+"""`graspdemo dataset`: the detector's training frames, rendered in the cell with domain randomisation.
+
+One :class:`~app.sim.world.World` is built once and reused: each frame spawns its objects,
+renders, and removes them again (spawning costs 1-5 ms an object against ~60-100 ms a render).
+What a frame holds is drawn first, as a :class:`Scene`, from that frame's own generator
+``default_rng([seed, index])``, so frame k is the same whatever N is, and the same seed gives
+byte-identical files. Masks are the segmentation buffer's visible pixels of each object, exactly;
+instances with fewer than MIN_VISIBLE_PX visible pixels are left out. Written in the detector's
+COCO format (detectors/coco_format.py; docs/perception.md describes contents and choices).
+
+Identities (what "never seen in training" means here): an identity is one object model, a
+pybullet_data mesh or a procedural primitive family. The cell's classes (box, cylinder, sphere,
+duck) are the seen identities, in every split. The test split also holds the mug, the lego brick
+and the teddy bear, meshes that appear in no train or val frame, under categories of their own
+(``heldout_classes``) and flagged ``"heldout": true``. Distractors (thin tiles, sticks) are never
+annotated: they are background.
+
+The few PyBullet calls this needs beyond World's API (a pose with roll, a tint, a jittered
+view with its own light) sit in :class:`CellStage`, through the world's client id.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from app.sim import pinhole
+from app.sim.config import CameraConfig, CellConfig
+from app.sim.objects import OBJECT_CLASSES, ObjectClass, create_body, object_class
+from detectors.coco_format import DATASET_FILE, SPLITS, SplitWriter, write_dataset_json
+from pipelines.placement import Layout, PickZone, circle_footprint, rectangle_footprint
+
+MIN_VISIBLE_PX = 30  # an instance needs this many visible pixels to be annotated
+SPLIT_FRACTIONS = {"val": 0.1, "test": 0.1}  # train takes the rest
+
+HELDOUT_IDENTITIES: dict[str, ObjectClass] = {
+    "mug": OBJECT_CLASSES["mug"],
+    "lego": OBJECT_CLASSES["lego"],
+    # pybullet_data's teddy (convex hulls); 0.6-0.8 scale: 7-9 cm long, 4-6 cm tall.
+    "teddy": ObjectClass("teddy", "mesh", (0.6,), (0.8,), (0.1, 0.2), None, None, urdf="teddy_vhacd.urdf"),
+}
+# Flat or thin clutter, lower than any object, in any colour (class colours included): background.
+DISTRACTORS: dict[str, ObjectClass] = {
+    "tile": ObjectClass("tile", "box", (0.02, 0.02, 0.002), (0.06, 0.06, 0.004), (0.01, 0.05),
+                        (0.03, 0.03, 0.03), (1.0, 1.0, 1.0)),
+    "stick": ObjectClass("stick", "cylinder", (0.003, 0.04), (0.006, 0.10), (0.01, 0.05),
+                         (0.03, 0.03, 0.03), (1.0, 1.0, 1.0)),  # lies on its side
+}
+
+
+@dataclass(frozen=True)
+class Randomisation:
+    """What varies from frame to frame (ranges are uniform unless said otherwise).
+
+    Objects: ``objects`` per frame (cell classes; in test frames ``heldout_objects`` of them are
+    held-out identities), each placed touching an earlier one with ``touching_probability``
+    (gap ``touching_gap_m``), else anywhere free in the zone; cylinders lie on their side with
+    ``lying_probability``; colours come from the class' range, except with
+    ``beyond_colour_probability`` (primitives: any colour; meshes: a tint over their texture);
+    held-out meshes are tinted with ``heldout_tint_probability``. ``distractors`` per frame.
+    Arm: with ``arm_probability`` the arm is placed with its TCP above the zone,
+    ``arm_height_m`` over the belt (else it stays home), the gripper at a random opening.
+    Camera: jitter about the cell pose, Gaussian with sigma ``camera_translation_sigma_mm`` per
+    axis and ``camera_rotation_sigma_deg`` about a random axis, both clipped at 3 sigma.
+    Light: direction at ``light_elevation_deg`` above the horizon, any azimuth (the EGL renderer
+    honours the direction, not colour or shadows); light colour and exposure as per-channel and
+    overall gains on the frame, ``gamma``, Gaussian ``rgb_noise_std`` [0..255], and a Gaussian
+    blur of ``blur_sigma_px`` with ``blur_probability``. Belt grey level ``belt_grey``.
+    Zone: ``zone_half_along_m`` / ``zone_half_across_m`` around the belt's pick point.
+    """
+
+    objects: tuple[int, int] = (0, 10)
+    heldout_objects: tuple[int, int] = (1, 3)
+    touching_probability: float = 0.35
+    touching_gap_m: tuple[float, float] = (0.0, 0.003)
+    lying_probability: float = 0.25
+    beyond_colour_probability: float = 0.15
+    heldout_tint_probability: float = 0.3
+    distractors: tuple[int, int] = (0, 4)
+    arm_probability: float = 0.35
+    arm_height_m: tuple[float, float] = (0.3, 0.8)
+    camera_translation_sigma_mm: float = 2.0
+    camera_rotation_sigma_deg: float = 0.25
+    light_elevation_deg: tuple[float, float] = (25.0, 90.0)
+    exposure_gain: tuple[float, float] = (0.75, 1.2)
+    channel_gain: tuple[float, float] = (0.9, 1.1)
+    gamma: tuple[float, float] = (0.85, 1.15)
+    rgb_noise_std: tuple[float, float] = (0.0, 4.0)
+    blur_probability: float = 0.2
+    blur_sigma_px: tuple[float, float] = (0.4, 0.9)
+    belt_grey: tuple[float, float] = (0.08, 0.3)
+    zone_half_along_m: float = 0.5
+    zone_half_across_m: float = 0.23
+
+    def as_json(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """images: frames in all (>= 3: one val and one test at least); out: the directory;
+    width_px / height_px: the resolution (None: the cell camera's); overwrite: replace an
+    existing dataset in ``out``."""
+
+    images: int
+    out: Path
+    seed: int = 0
+    width_px: int | None = None
+    height_px: int | None = None
+    renderer: str = "auto"
+    classes: tuple[str, ...] = CellConfig().classes
+    randomisation: Randomisation = field(default_factory=Randomisation)
+    progress: bool = True
+    overwrite: bool = False
+
+    def __post_init__(self):
+        if not isinstance(self.images, int) or self.images < 3:
+            raise ValueError(f"images: got {self.images!r}; expected an integer >= 3 (train, val and test need "
+                             "one frame each)")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed: got {self.seed!r}; expected an integer >= 0")
+        if (self.width_px is None) != (self.height_px is None):
+            raise ValueError(f"width/height: got {self.width_px!r} x {self.height_px!r}; give both or neither")
+        for name in self.classes:
+            object_class(name)
+        clash = set(self.classes) & (set(HELDOUT_IDENTITIES) | set(DISTRACTORS))
+        if clash:
+            raise ValueError(f"classes: {sorted(clash)} are held-out identities or distractors here; choose among "
+                             f"{[c for c in OBJECT_CLASSES if c not in HELDOUT_IDENTITIES]}")
+
+    def camera(self) -> CameraConfig:
+        base = CameraConfig(renderer=self.renderer)
+        if self.width_px is None:
+            return base
+        return replace(base, width_px=self.width_px, height_px=self.height_px)
+
+    def split_sizes(self) -> dict[str, int]:
+        val, test = (max(1, round(SPLIT_FRACTIONS[s] * self.images)) for s in ("val", "test"))
+        return {"train": self.images - val - test, "val": val, "test": test}
+
+
+# -- what a frame holds (pure) ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Item:
+    """One body to place. kind: "object" (a cell class), "heldout" or "distractor"; name: the
+    class or identity; size: as ObjectClass says; rgb: colour (None: a mesh's own) and
+    ``tint``: whether to apply it to a mesh; xy (2,) [m]; yaw [rad]; lying: on its side (cylinders)."""
+
+    kind: str
+    name: str
+    size: tuple[float, ...]
+    rgb: tuple[float, float, float] | None
+    tint: bool
+    xy: tuple[float, float]
+    yaw_rad: float
+    lying: bool
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything frame ``index`` varies: items, arm target (TCP point (3,) [m] and yaw, or None),
+    gripper opening fraction, camera pose, light direction (unit, towards the light), belt grey,
+    and the photometric changes applied after rendering."""
+
+    index: int
+    split: str
+    items: tuple[Item, ...]
+    arm_target: tuple[tuple[float, float, float], float] | None
+    gripper_fraction: float
+    T_base_cam: np.ndarray
+    light_direction: tuple[float, float, float]
+    belt_rgb: tuple[float, float, float]
+    exposure: float
+    channel_gain: tuple[float, float, float]
+    gamma: float
+    noise_std: float
+    blur_sigma_px: float  # 0: no blur
+
+
+def frame_rng(seed: int, index: int) -> np.random.Generator:
+    """Frame ``index``'s own generator: the same whatever else was drawn before."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+def footprint(cls: ObjectClass, size, lying: bool, mesh_bounds: dict[str, tuple[np.ndarray, np.ndarray]]):
+    """The local footprint polygon of an object of ``cls`` and ``size`` (see pipelines.placement)."""
+    if cls.shape == "box":
+        half = np.array(size[:2]) / 2
+        return rectangle_footprint(-half, half)
+    if cls.shape == "sphere":
+        return circle_footprint(size[0])
+    if cls.shape == "cylinder":
+        r, h = size
+        return rectangle_footprint((-r, -h / 2), (r, h / 2)) if lying else circle_footprint(r)
+    lo, hi = mesh_bounds[cls.name]
+    return rectangle_footprint(size[0] * lo, size[0] * hi)
+
+
+def jittered_pose(T_base_cam: np.ndarray, rng: np.random.Generator, translation_sigma_mm: float,
+                  rotation_sigma_deg: float) -> np.ndarray:
+    """T_base_cam moved by a clipped Gaussian translation and turned about a random axis through its centre."""
+    from scipy.spatial.transform import Rotation
+
+    t = np.clip(rng.standard_normal(3), -3, 3) * translation_sigma_mm / 1000.0
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    angle = math.radians(float(np.clip(rng.standard_normal(), -3, 3)) * rotation_sigma_deg)
+    T = np.array(T_base_cam, dtype=float)
+    T[:3, :3] = Rotation.from_rotvec(angle * axis).as_matrix() @ T[:3, :3]
+    T[:3, 3] += t
+    return T
+
+
+def _colour(cls: ObjectClass, rng: np.random.Generator, beyond: bool) -> tuple[tuple | None, bool]:
+    """(rgb, tint): class-range colour, or with ``beyond`` any colour (a tint on meshes)."""
+    if beyond:
+        return tuple(float(v) for v in rng.uniform(0.03, 1.0, size=3)), cls.rgb_low is None
+    if cls.rgb_low is None:
+        return None, False
+    return tuple(float(v) for v in rng.uniform(cls.rgb_low, cls.rgb_high)), False
+
+
+def draw_scene(rng: np.random.Generator, index: int, split: str, classes: tuple[str, ...], zone: PickZone,
+               T_base_cam: np.ndarray, mesh_bounds: dict, r: Randomisation = Randomisation()) -> Scene:
+    """Draw frame ``index`` of ``split``: objects (held-out ones only in "test"), distractors, arm,
+    camera, light. Objects that find no free spot are left out (the zone is bounded)."""
+    count = int(rng.integers(r.objects[0], r.objects[1] + 1))
+    kinds = ["object"] * count
+    if split == "test":
+        held = min(count if count else 1, int(rng.integers(r.heldout_objects[0], r.heldout_objects[1] + 1)))
+        kinds = ["heldout"] * held + ["object"] * max(count - held, 0)
+        rng.shuffle(kinds)
+    layout = Layout(zone, margin_m=0.004)
+    items: list[Item] = []
+    for kind in kinds:
+        pool = classes if kind == "object" else tuple(HELDOUT_IDENTITIES)
+        name = pool[int(rng.integers(len(pool)))]
+        cls = object_class(name) if kind == "object" else HELDOUT_IDENTITIES[name]
+        size = tuple(float(v) for v in rng.uniform(cls.size_low, cls.size_high))
+        lying = cls.shape == "cylinder" and rng.uniform() < r.lying_probability
+        beyond = rng.uniform() < (r.beyond_colour_probability if kind == "object" else r.heldout_tint_probability)
+        rgb, tint = _colour(cls, rng, beyond)
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        local = footprint(cls, size, lying, mesh_bounds)
+        xy = None
+        if rng.uniform() < r.touching_probability:
+            xy = layout.place_touching(local, yaw, rng, r.touching_gap_m)
+        if xy is None:
+            xy = layout.place_free(local, yaw, rng)
+        if xy is not None:
+            items.append(Item(kind, name, size, rgb, tint, (float(xy[0]), float(xy[1])), yaw, lying))
+    for _ in range(int(rng.integers(r.distractors[0], r.distractors[1] + 1))):
+        name = tuple(DISTRACTORS)[int(rng.integers(len(DISTRACTORS)))]
+        cls = DISTRACTORS[name]
+        size = tuple(float(v) for v in rng.uniform(cls.size_low, cls.size_high))
+        rgb = tuple(float(v) for v in rng.uniform(cls.rgb_low, cls.rgb_high))
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        lying = cls.shape == "cylinder"
+        xy = layout.place_free(footprint(cls, size, lying, mesh_bounds), yaw, rng)
+        if xy is not None:
+            items.append(Item("distractor", name, size, rgb, False, (float(xy[0]), float(xy[1])), yaw, lying))
+    arm_target = None
+    if rng.uniform() < r.arm_probability:
+        point = np.array([*zone.sample(rng), 0.0])
+        arm_target = ((float(point[0]), float(point[1]), float(rng.uniform(*r.arm_height_m))),
+                      float(rng.uniform(-np.pi, np.pi)))
+    gripper_fraction = float(rng.uniform())
+    T = jittered_pose(T_base_cam, rng, r.camera_translation_sigma_mm, r.camera_rotation_sigma_deg)
+    elevation = math.radians(rng.uniform(*r.light_elevation_deg))
+    azimuth = rng.uniform(-np.pi, np.pi)
+    light = (math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation))
+    grey = rng.uniform(*r.belt_grey)
+    belt = tuple(float(v) for v in np.clip(grey + rng.uniform(-0.02, 0.02, size=3), 0.0, 1.0))
+    exposure = float(rng.uniform(*r.exposure_gain))
+    channel = tuple(float(v) for v in rng.uniform(*r.channel_gain, size=3))
+    gamma = float(rng.uniform(*r.gamma))
+    noise = float(rng.uniform(*r.rgb_noise_std))
+    blur = float(rng.uniform(*r.blur_sigma_px)) if rng.uniform() < r.blur_probability else 0.0
+    return Scene(index, split, tuple(items), arm_target, gripper_fraction, T, light, belt, exposure, channel, gamma,
+                 noise, blur)
+
+
+def photometric(rgb: np.ndarray, scene: Scene, rng: np.random.Generator) -> np.ndarray:
+    """Exposure, light colour (per-channel gain) and gamma as one lookup table per channel, then
+    blur and sensor noise, on (H, W, 3) uint8."""
+    import cv2
+
+    levels = np.arange(256, dtype=np.float64) / 255.0
+    gains = scene.exposure * np.asarray(scene.channel_gain)
+    lut = np.clip(levels[:, None] * gains[None, :], 0.0, 1.0) ** scene.gamma
+    lut = np.rint(255.0 * lut).astype(np.uint8)  # (256, 3)
+    out = cv2.LUT(np.ascontiguousarray(rgb), lut.reshape(256, 1, 3))
+    if scene.blur_sigma_px > 0:
+        out = cv2.GaussianBlur(out, (0, 0), scene.blur_sigma_px)
+    if scene.noise_std > 0:
+        noisy = out + rng.standard_normal(out.shape, dtype=np.float32) * np.float32(scene.noise_std)
+        out = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+    return out
+
+
+# -- the simulator side -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Instance:
+    """A body in a rendered frame: its id, kind and name (see Item), visible mask (H, W) bool."""
+
+    body: int
+    kind: str
+    name: str
+    mask: np.ndarray
+
+    @property
+    def area_px(self) -> int:
+        return int(self.mask.sum())
+
+
+@dataclass(frozen=True)
+class RenderedFrame:
+    """rgb (H, W, 3) uint8 after the photometric changes; segmentation (H, W) int32 body ids
+    (-1 none); instances: every object and distractor in the scene, in item order."""
+
+    scene: Scene
+    rgb: np.ndarray
+    segmentation: np.ndarray
+    instances: tuple[Instance, ...]
+    render_s: float
+
+    def annotated(self) -> list[Instance]:
+        """Objects and held-out objects with at least MIN_VISIBLE_PX visible pixels."""
+        return [i for i in self.instances if i.kind != "distractor" and i.area_px >= MIN_VISIBLE_PX]
+
+
+class CellStage:
+    """The reused world and the few PyBullet calls frames need beyond its API (through its client id).
+
+    Pose with roll (lying cylinders), tint (meshes), belt colour, and a render from a jittered
+    camera pose with its own light direction, at the world camera's resolution and intrinsics.
+    """
+
+    def __init__(self, world, zone: PickZone | None = None, randomisation: Randomisation = Randomisation()):
+        self.world = world
+        self.p = world.sim.p
+        self.cid = world.sim.id
+        self.belt_top_m = world.conveyor.config.top_height_m
+        pick = world.conveyor.pick_point
+        along = world.conveyor.direction[:2]
+        self.zone = zone or PickZone((float(pick[0]), float(pick[1])), (float(along[0]), float(along[1])),
+                                     randomisation.zone_half_along_m, randomisation.zone_half_across_m)
+        self.T_base_cam = world.camera.T_base_cam.copy()
+        self.K = world.camera.K.copy()
+        c = world.config.camera
+        self._projection = pinhole.projection_matrix_gl(c.width_px, c.height_px, c.fovy_deg, c.near_m, c.far_m)
+        self.mesh_bounds = {name: self._mesh_bounds(cls) for name, cls in
+                            {**OBJECT_CLASSES, **HELDOUT_IDENTITIES}.items() if cls.shape == "mesh"}
+
+    def _mesh_bounds(self, cls: ObjectClass) -> tuple[np.ndarray, np.ndarray]:
+        """A mesh's x-y extent at scale 1 and yaw 0, relative to its base frame [m]."""
+        body = create_body(self.world.sim, cls, (1.0,), 0.1, None, (0.0, 5.0), self.belt_top_m, 0.0)
+        lo, hi = (np.array(v) for v in self.p.getAABB(body, -1, physicsClientId=self.cid))
+        base = np.array(self.p.getBasePositionAndOrientation(body, physicsClientId=self.cid)[0])
+        self.p.removeBody(body, physicsClientId=self.cid)
+        return lo[:2] - base[:2], hi[:2] - base[:2]
+
+    def build(self, scene: Scene) -> list[int]:
+        """Create the scene's bodies (item order) and pose the arm; returns the body ids."""
+        bodies = []
+        for item in scene.items:
+            cls = (object_class(item.name) if item.kind == "object" else
+                   HELDOUT_IDENTITIES[item.name] if item.kind == "heldout" else DISTRACTORS[item.name])
+            rgb = item.rgb if cls.shape != "mesh" else None
+            body = create_body(self.world.sim, cls, item.size, cls.mass_kg[0], rgb, item.xy, self.belt_top_m,
+                               item.yaw_rad)
+            if item.lying:  # on its side: axis horizontal, along the yawed local y
+                quat = self.p.getQuaternionFromEuler([math.pi / 2, 0.0, item.yaw_rad])
+                centre = [item.xy[0], item.xy[1], self.belt_top_m + item.size[0]]
+                self.p.resetBasePositionAndOrientation(body, centre, quat, physicsClientId=self.cid)
+            if item.tint and item.rgb is not None:
+                self.p.changeVisualShape(body, -1, rgbaColor=[*item.rgb, 1.0], physicsClientId=self.cid)
+            bodies.append(body)
+        self.p.changeVisualShape(self.world.conveyor.body, -1, rgbaColor=[*scene.belt_rgb, 1.0],
+                                 physicsClientId=self.cid)
+        self._pose_arm(scene)
+        return bodies
+
+    def _pose_arm(self, scene: Scene) -> None:
+        from app.ik import ProductionSolver
+        from app.sim.arm import top_down_pose
+
+        world = self.world
+        q = np.asarray(world.config.arm.home_q, dtype=float)
+        if scene.arm_target is not None:
+            point, yaw = scene.arm_target
+            point = (point[0], point[1], self.belt_top_m + point[2])
+            solver = ProductionSolver(world.chain, rng=np.random.default_rng(scene.index))
+            result = solver.solve(top_down_pose(point, yaw), q)
+            if result.success and world.arm_clearance(result.q) > 0.02:
+                q = result.q
+        world.arm.reset(q)
+        world.gripper.reset(scene.gripper_fraction * world.gripper.travel_m)
+
+    def render(self, T_base_cam: np.ndarray, light_direction) -> tuple[np.ndarray, np.ndarray]:
+        """rgb (H, W, 3) uint8 and segmentation (H, W) int32 from ``T_base_cam`` (OpenCV axes)."""
+        from app.sim.client import native_stdout_silenced
+
+        c = self.world.config.camera
+        flag = self.p.ER_BULLET_HARDWARE_OPENGL if self.world.renderer == "egl" else self.p.ER_TINY_RENDERER
+        with native_stdout_silenced():  # the EGL plugin prints its vendor string on every frame
+            _, _, rgba, _, seg = self.p.getCameraImage(
+                c.width_px, c.height_px, pinhole.view_matrix_gl(T_base_cam), self._projection, renderer=flag,
+                lightDirection=list(light_direction), shadow=0, physicsClientId=self.cid)
+        H, W = c.height_px, c.width_px
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(H, W, 4)[..., :3].copy()
+        return rgb, np.asarray(seg, dtype=np.int32).reshape(H, W)
+
+    def clear(self, bodies: list[int]) -> None:
+        for body in bodies:
+            self.world.remove(body)
+
+    def frame(self, scene: Scene, rng: np.random.Generator) -> RenderedFrame:
+        """Build, render, post-process and clear one scene."""
+        bodies = self.build(scene)
+        try:
+            start = time.perf_counter()
+            rgb, seg = self.render(scene.T_base_cam, scene.light_direction)
+            render_s = time.perf_counter() - start
+        finally:
+            self.clear(bodies)
+        instances = tuple(Instance(b, item.kind, item.name, seg == b) for b, item in zip(bodies, scene.items))
+        return RenderedFrame(scene, photometric(rgb, scene, rng), seg, instances, render_s)
+
+
+def render_frame(stage: CellStage, seed: int, index: int, split: str, classes: tuple[str, ...],
+                 randomisation: Randomisation = Randomisation()) -> RenderedFrame:
+    """Frame ``index`` of a dataset with ``seed`` (its split decides whether held-out objects appear)."""
+    rng = frame_rng(seed, index)
+    scene = draw_scene(rng, index, split, classes, stage.zone, stage.T_base_cam, stage.mesh_bounds, randomisation)
+    return stage.frame(scene, rng)
+
+
+# -- the command ----------------------------------------------------------------------------
+
+
+def _prepare_out(out: Path, overwrite: bool) -> None:
+    existing = [out / name for name in (DATASET_FILE, *SPLITS) if (out / name).exists()]
+    if existing and not overwrite:
+        raise ValueError(f"out: {out} already holds a dataset ({', '.join(p.name for p in existing)}); "
+                         "pass --overwrite to replace it or choose another directory")
+    for path in existing:
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def generate_dataset(config: DatasetConfig) -> dict:
+    """Render and write the dataset; returns a summary (counts, frames/s) that is not written to disk."""
+    from tqdm import tqdm
+
+    from app.sim.world import World
+
+    out = Path(config.out)
+    _prepare_out(out, config.overwrite)
+    sizes = config.split_sizes()
+    bounds = np.cumsum([sizes[s] for s in SPLITS])
+    heldout_names = tuple(HELDOUT_IDENTITIES)
+    writers = {s: SplitWriter(out, s, config.classes, heldout_names) for s in SPLITS}
+    counts = {s: {"frames": 0, "objects": 0, "heldout": 0, "dropped_small": 0} for s in SPLITS}
+    cell = CellConfig(camera=config.camera(), classes=config.classes)
+    render_s = 0.0
+    with World(cell, rng=np.random.default_rng(config.seed)) as world:
+        stage = CellStage(world, randomisation=config.randomisation)
+        stage.render(stage.T_base_cam, (0.0, 0.0, 1.0))  # the renderer's one-off set-up, outside the timing
+        start = time.perf_counter()
+        for k in tqdm(range(config.images), desc="dataset", unit="frame", disable=not config.progress,
+                      file=sys.stderr):
+            split = SPLITS[int(np.searchsorted(bounds, k, side="right"))]
+            frame = render_frame(stage, config.seed, k, split, config.classes, config.randomisation)
+            render_s += frame.render_s
+            keep = frame.annotated()
+            image_id = writers[split].add(frame.rgb, [i.mask for i in keep], [i.name for i in keep],
+                                          [i.kind == "heldout" for i in keep])
+            writers[split].images[image_id].update({
+                "frame": k, "T_base_cam": np.round(frame.scene.T_base_cam, 9).tolist(),
+                "light_direction": [round(v, 9) for v in frame.scene.light_direction],
+                "arm_target": frame.scene.arm_target is not None})
+            c = counts[split]
+            c["frames"] += 1
+            c["objects"] += len(keep)
+            c["heldout"] += sum(i.kind == "heldout" for i in keep)
+            c["dropped_small"] += sum(i.kind != "distractor" and 0 < i.area_px < MIN_VISIBLE_PX
+                                      for i in frame.instances)
+        wall_s = time.perf_counter() - start
+        renderer, K = world.renderer, stage.K
+    for writer in writers.values():
+        writer.close()
+    cam = cell.camera
+    write_dataset_json(
+        out, config.classes, sizes, heldout_names, generator="pipelines.dataset (graspdemo dataset)",
+        seed=config.seed, image_size_hw=[cam.height_px, cam.width_px], min_visible_px=MIN_VISIBLE_PX,
+        camera={"width_px": cam.width_px, "height_px": cam.height_px, "fovy_deg": cam.fovy_deg,
+                "near_m": cam.near_m, "far_m": cam.far_m, "renderer": renderer, "K": np.round(K, 9).tolist(),
+                "T_base_cam_nominal": np.round(stage.T_base_cam, 9).tolist()},
+        identities={
+            "seen": {n: _describe(object_class(n)) for n in config.classes},
+            "heldout": {n: _describe(c) for n, c in HELDOUT_IDENTITIES.items()},
+            "heldout_rule": "mug, lego and teddy meshes appear only in the test split (flagged heldout)",
+            "distractors": {n: _describe(c) for n, c in DISTRACTORS.items()},
+            "distractor_rule": "never annotated (background)",
+        },
+        randomisation=config.randomisation.as_json(), counts=counts)
+    return {"out": str(out), "images": config.images, "splits": sizes, "counts": counts, "renderer": renderer,
+            "image_size_hw": [cam.height_px, cam.width_px], "seed": config.seed, "wall_s": wall_s,
+            "frames_per_s": config.images / wall_s if wall_s > 0 else float("nan"),
+            "render_frames_per_s": config.images / render_s if render_s > 0 else float("nan")}
+
+
+def _describe(cls: ObjectClass) -> dict:
+    d = {"shape": cls.shape, "size_low": list(cls.size_low), "size_high": list(cls.size_high)}
+    if cls.urdf is not None:
+        d["urdf"] = f"pybullet_data/{cls.urdf}"
+    if cls.rgb_low is not None:
+        d["rgb_low"], d["rgb_high"] = list(cls.rgb_low), list(cls.rgb_high)
+    return d

@@ -1,0 +1,147 @@
+"""graspdemo dataset: reproducible files, exact masks, held-out identities only in test, COCO readers; placement."""
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.sim.config import CellConfig
+from app.sim.world import World
+from detectors.coco_format import decode_mask, read_dataset_json, read_split
+from pipelines.dataset import (
+    DISTRACTORS,
+    HELDOUT_IDENTITIES,
+    MIN_VISIBLE_PX,
+    CellStage,
+    DatasetConfig,
+    generate_dataset,
+    render_frame,
+)
+from pipelines.placement import Layout, PickZone, circle_footprint, overlap, posed, rectangle_footprint
+
+IMAGES = 6  # train 4, val 1, test 1
+SEED = 3
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("dataset") / "a"
+    summary = generate_dataset(DatasetConfig(images=IMAGES, out=root, seed=SEED, progress=False))
+    return root, summary
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_same_seed_gives_identical_files(dataset, tmp_path):
+    root, summary = dataset
+    assert summary["splits"] == {"train": 4, "val": 1, "test": 1}
+    again = tmp_path / "b"
+    generate_dataset(DatasetConfig(images=IMAGES, out=again, seed=SEED, progress=False))
+    a, b = _files(root), _files(again)
+    assert sorted(a) == sorted(b)
+    assert len([k for k in a if k.endswith(".png")]) == IMAGES
+    assert all(a[k] == b[k] for k in a), [k for k in a if a[k] != b[k]]
+
+
+def test_masks_are_the_segmentation_buffers_visible_pixels(dataset):
+    root, _ = dataset
+    classes = tuple(read_dataset_json(root)["classes"])
+    with World(CellConfig(), rng=np.random.default_rng(0)) as world:
+        stage = CellStage(world)
+        for split in ("train", "test"):
+            coco = read_split(root, split)
+            names = {c["id"]: c["name"] for c in coco["categories"]}
+            for image in coco["images"]:
+                frame = render_frame(stage, SEED, image["frame"], split, classes)
+                anns = [a for a in coco["annotations"] if a["image_id"] == image["id"]]
+                kept = frame.annotated()
+                assert len(anns) == len(kept)
+                for ann, inst in zip(anns, kept):
+                    mask = decode_mask(ann["segmentation"])
+                    assert np.array_equal(mask, frame.segmentation == inst.body)
+                    assert names[ann["category_id"]] == inst.name
+                    assert ann["area"] == int(mask.sum()) >= MIN_VISIBLE_PX
+                    assert ann.get("heldout", False) == (inst.kind == "heldout")
+                assert all(i.name in DISTRACTORS for i in frame.instances if i.kind == "distractor")
+                assert not any(a for a in anns if names[a["category_id"]] in DISTRACTORS)
+
+
+def test_heldout_identities_only_in_test(dataset):
+    root, summary = dataset
+    info = read_dataset_json(root)
+    assert tuple(info["heldout_classes"]) == tuple(HELDOUT_IDENTITIES)
+    assert tuple(info["classes"]) == CellConfig().classes
+    for split in ("train", "val"):
+        coco = read_split(root, split)
+        assert not any(a.get("heldout") for a in coco["annotations"])
+        assert all(a["category_id"] <= len(info["classes"]) for a in coco["annotations"])
+    test = read_split(root, "test")
+    held = [a for a in test["annotations"] if a.get("heldout")]
+    assert held and summary["counts"]["test"]["heldout"] == len(held)
+    assert all(a["category_id"] > len(info["classes"]) for a in held)
+
+
+def test_coco_file_loads_with_pycocotools_and_the_torch_reader(dataset):
+    from pycocotools.coco import COCO
+
+    from detectors.coco_dataset import CocoSegmentation
+
+    root, _ = dataset
+    coco = COCO(str(root / "train" / "annotations.json"))
+    ann = coco.loadAnns(coco.getAnnIds())[0]
+    assert np.array_equal(coco.annToMask(ann).astype(bool), decode_mask(ann["segmentation"]))
+    data = CocoSegmentation(root, "train")
+    assert data.image_size_hw == (480, 640)
+    image, target = data[0]
+    assert tuple(image.shape) == (3, 480, 640)
+    assert target["masks"].shape[1:] == (480, 640)
+    assert all(1 <= int(v) <= len(data.classes) for v in target["labels"])
+    test = CocoSegmentation(root, "test", include_heldout=True)
+    assert sum(len(test.target(i)["labels"]) for i in range(len(test))) >= 1
+
+
+def test_cli_writes_and_refuses_to_overwrite(tmp_path, capsys):
+    out = tmp_path / "small"
+    args = ["dataset", "--images", "3", "--out", str(out), "--width", "320", "--height", "240", "--json"]
+    assert main(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["image_size_hw"] == [240, 320] and summary["frames_per_s"] > 0
+    assert main(args) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert main([*args, "--overwrite"]) == 0
+    assert main(["dataset", "--images", "2", "--out", str(tmp_path / "x")]) == 2
+    assert "images" in capsys.readouterr().err
+
+
+def test_touching_placement_touches_without_overlap(rng):
+    zone = PickZone((0.0, 0.0), (0.0, 1.0), 0.5, 0.25)
+    layout = Layout(zone, margin_m=0.004)
+    square = rectangle_footprint((-0.03, -0.03), (0.03, 0.03))
+    assert layout.place_free(square, 0.3, rng) is not None
+    disc = circle_footprint(0.02)
+    for _ in range(20):
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        xy = layout.place_touching(disc, yaw, rng, gap_m=(0.001, 0.002))
+        if xy is None:
+            continue
+        poly = posed(disc, xy, yaw)
+        assert zone.contains(poly)
+        assert not any(overlap(poly, other) for other in layout.polygons[:-1])
+        assert any(overlap(poly, other, margin_m=0.0025) for other in layout.polygons[:-1])  # within the gap
+    assert len(layout.polygons) > 5
+
+
+def test_free_placement_keeps_the_margin(rng):
+    zone = PickZone((1.0, 0.0), (0.0, 1.0), 0.3, 0.2)
+    layout = Layout(zone, margin_m=0.03)
+    box = rectangle_footprint((-0.04, -0.02), (0.04, 0.02))
+    for _ in range(30):
+        layout.place_free(box, float(rng.uniform(-np.pi, np.pi)), rng)
+    polys = layout.polygons
+    assert len(polys) >= 4
+    for i in range(len(polys)):
+        for j in range(i):
+            assert not overlap(polys[i], polys[j], margin_m=0.029)
