@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     "app.commands.paper",
     "app.commands.perception",
     "app.commands.dataset",
+    "app.commands.run",
 )
 
 

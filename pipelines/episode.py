@@ -46,6 +46,8 @@ RELEASE_SETTLE_STEPS = 120  # after the last release, before the bins are read
 # AABB at the pick zone): the TCP may go at most this far below an object's top, or the wrist
 # knocks the object over (seen: tall cylinders tipped during the descend).
 MAX_TCP_BELOW_TOP_M = 0.012
+MIN_ARM_CLEARANCE_M = 0.01  # arm links to belt, bins and floor at the grasp configuration
+MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
 
 
 class UnsupportedRobot(ValueError):
@@ -392,15 +394,56 @@ class Episode:
         return best
 
     def _grasp_pose(self, world: BeltCell, obj) -> np.ndarray:
-        """The perceived grasp with the finger tips kept above the belt and the jaw direction turned
-        (a parallel jaw is symmetric) to the one nearer the home pose's, so axis 6 turns less."""
+        """The perceived grasp with the finger tips kept above the belt and the wrist above the
+        object's top."""
         T = obj.grasp.T_base_tcp.copy()
         floor_z = world.conveyor.pick_point[2] + FINGERTIP_BEYOND_TCP_M + self.scenario.grasp.fingertip_clearance_m
         T[2, 3] = max(T[2, 3], floor_z, obj.grasp.top_z_m - MAX_TCP_BELOW_TOP_M)
-        y_home = world.chain.forward(np.array(world.config.arm.home_q))[:3, 1]
-        if T[:3, 1] @ y_home < 0:
-            T[:3, :2] = -T[:3, :2]
         return T
+
+    def _pick_ready_q(self, world: BeltCell) -> np.ndarray:
+        """The reference every grasp is solved near: home (beside the pick zone, TCP down)."""
+        q_home = np.array(world.config.arm.home_q)
+        self._T_ready = world.chain.forward(q_home)
+        return q_home
+
+    def _plan_grasp(self, world: BeltCell, T: np.ndarray, top_z_m: float, rec: PickRecord):
+        """(T_grasp, T_above, q_above) for the better of the two equivalent jaw directions (a
+        parallel jaw is symmetric under a half turn): both solved by the production IK from the
+        current joints, kept if the arm clears the belt and bins at the grasp, the nearer to the
+        current joints first. (None, None, None) when neither works."""
+        arm = world.arm
+        q_ref = self._pick_ready_q(world)
+        options = []
+        for flip in (False, True):
+            Tg = T.copy()
+            if flip:
+                Tg[:3, :2] = -Tg[:3, :2]
+            Ta = Tg.copy()  # the finger tips approach_height_m above the object's top
+            Ta[2, 3] = max(Tg[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M) + self.scenario.grasp.approach_height_m
+            # Seeded from the pick-ready joints with axis 6 turned by the jaw yaw (either sense):
+            # Newton then stays on that branch instead of wandering to a wrist flip.
+            dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0]) - np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
+            dyaw = (dyaw + np.pi) % (2 * np.pi) - np.pi
+            for sense in (1.0, -1.0):
+                seed = q_ref.copy()
+                seed[5] += sense * dyaw
+                ik_a = arm.solver.solve(Ta, seed)
+                rec.ik_iterations += int(ik_a.iterations)
+                if not ik_a.success:
+                    continue
+                ik_g = arm.solver.solve(Tg, ik_a.q)
+                rec.ik_iterations += int(ik_g.iterations)
+                if not ik_g.success or np.max(np.abs(ik_g.q - ik_a.q)) > 0.5:
+                    continue
+                if world.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
+                    continue
+                options.append((float(np.max(np.abs(ik_a.q - q_ref))), Tg, Ta, ik_a))
+        if not options:
+            return None, None, None
+        _, Tg, Ta, ik = min(options, key=lambda o: o[0])
+        rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
+        return Tg, Ta, ik.q
 
     def _cycle(self, world: BeltCell) -> None:
         g = self.scenario.grasp
@@ -431,7 +474,6 @@ class Episode:
         for attempt in range(1 + g.retries):
             rec.attempts = attempt + 1
             T = self._grasp_pose(world, obj)
-            rec.grasp_T_base_tcp = T.tolist()
             rec.grasp_width_m = float(obj.grasp.width_m)
             rec.grasp_error_m = float(np.linalg.norm(world.object_pose(body)[:2, 3] - T[:2, 3]))
             held, reason = self._grasp(world, T, obj.grasp.top_z_m, rec, mark)
@@ -469,17 +511,14 @@ class Episode:
         """Approach above, descend, close, lift; (held body or None, reason)."""
         g = self.scenario.grasp
         arm, gripper = world.arm, world.gripper
-        T_above = T.copy()  # the finger tips approach_height_m above the object's top
-        T_above[2, 3] = max(T[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M) + g.approach_height_m
         self.phase = "approach"
         t = world.steps
-        ik = arm.solver.solve(T_above, arm.target)
-        rec.ik_iterations += int(ik.iterations)
-        rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
-        if not ik.success:
-            return None, f"IK did not converge for the approach (position error {ik.position_error_m:.2e} m)"
+        T, T_above, q_above = self._plan_grasp(world, T, top_z_m, rec)
+        if T is None:
+            return None, "IK: no collision-free solution for the grasp (either jaw direction)"
+        rec.grasp_T_base_tcp = T.tolist()
         gripper.open()
-        move = arm.move_joints(ik.q, settle=False)
+        move = arm.move_joints(q_above, settle=False)
         t = mark("approach", t)
         if not move.ok:
             return None, f"approach: {move.reason}"
@@ -488,6 +527,9 @@ class Episode:
         t = mark("descend", t)
         if not move.ok:
             return None, f"descend: {move.reason}"
+        lag = float(np.linalg.norm(arm.tcp_pose()[:3, 3] - T[:3, 3]))
+        if lag > MAX_TCP_LAG_M:
+            return None, f"descend: the TCP is {1000 * lag:.1f} mm from the grasp pose (blocked)"
         self.phase = "close"
         gripper.close(g.force_n)
         t = mark("close", t)
