@@ -78,7 +78,7 @@ def predict(model, dataset, device, mask_threshold: float = 0.5, progress: bool 
             torch.cuda.synchronize()
         times_ms.append((time.perf_counter() - t0) * 1000.0)
         masks = (out["masks"][:, 0] > mask_threshold).cpu().numpy()
-        keep = masks.reshape(len(masks), -1).any(axis=1)  # a mask that thresholds to nothing is no object
+        keep = masks.any(axis=(1, 2))  # a mask that thresholds to nothing is no object
         results += prediction_records(target["image_id"], masks[keep], out["labels"].cpu().numpy()[keep],
                                       out["scores"].cpu().numpy()[keep])
     return results, times_ms

@@ -2,7 +2,7 @@
 
 MobileNetV3-large (BatchNorm: FrozenBatchNorm is an identity from random init) with a
 feature pyramid over its stride 4, 8, 16 and 32 blocks (torchvision's stock MobileNet FPN takes
-two stride-32 maps, too coarse for objects a few tens of pixels wide), a 128-channel FPN, one
+two stride-32 maps, too coarse for objects a few tens of pixels wide), a 64-channel FPN, one
 anchor size per level with three aspect ratios, a 256-wide two-layer box head and a two-layer
 128-wide mask head. Input frames go in at the camera's resolution (min_size/max_size = the
 frame's, never upsampled). Measurements behind these choices: docs/detector.md.
@@ -40,7 +40,7 @@ class ModelConfig:
     num_classes: int
     image_size_hw: tuple[int, int] = (240, 320)
     backbone_layers: tuple[str, ...] = ("3", "6", "12", "16")
-    fpn_channels: int = 128
+    fpn_channels: int = 64
     anchor_sizes: tuple[int, ...] = (16, 32, 64, 128, 256)
     aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0)
     box_head_dim: int = 256
@@ -77,6 +77,20 @@ class ModelConfig:
         if unknown:
             raise ValueError(f"ModelConfig: unknown keys {unknown}; valid keys are {sorted(known)}")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def pyramid_options(strides: tuple[int, ...], fpn_channels: int | None = None) -> dict:
+    """ModelConfig overrides for a pyramid over the backbone blocks at ``strides`` [px], with anchors
+    4 strides wide on every level (the max-pool level: 8x the coarsest stride)."""
+    by_stride = {s: name for name, s in BACKBONE_STRIDES.items()}
+    bad = [s for s in strides if s not in by_stride]
+    if bad or not strides or list(strides) != sorted(set(strides)):
+        raise ValueError(f"pyramid strides: got {list(strides)}; expected increasing values from {sorted(by_stride)}")
+    options = {"backbone_layers": tuple(by_stride[s] for s in strides),
+               "anchor_sizes": tuple(4 * s for s in strides) + (8 * max(strides),)}
+    if fpn_channels is not None:
+        options["fpn_channels"] = fpn_channels
+    return options
 
 
 def build_backbone(config: ModelConfig) -> BackboneWithFPN:

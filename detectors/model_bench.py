@@ -3,8 +3,9 @@
     python -m detectors.model_bench [--variants compact stock-resnet50 ...] [--threads 2] [--json FILE]
 
 Untrained models (random init, seeded): every proposal clears the 0.05 score threshold, so each
-frame carries the full ``box_detections_per_img`` (30) masks: a worst case for the mask head and
-mask pasting. Training steps use synthetic frames with 4 objects each.
+frame carries exactly the allowed number of detections: 30 (box_detections_per_img, the worst
+case for the mask head and mask pasting) and 10 (a scene of up to 10 objects under the deployed
+0.5 score threshold). Training steps use synthetic frames with 4 objects each.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ NUM_CLASSES = 7  # 6 cell classes + background
 
 def _stock_mobilenet_fpn(size_hw):
     """torchvision's own MobileNetV3 FPN (two stride-32 maps + pool) under the compact heads."""
-    c = ModelConfig(NUM_CLASSES, size_hw, fpn_channels=256)
+    c = ModelConfig(NUM_CLASSES, size_hw, fpn_channels=256)  # mobilenet_backbone's FPN is 256 wide
     model = build_from_config(c)
     backbone = mobilenet_backbone(backbone_name="mobilenet_v3_large", weights=None, fpn=True, trainable_layers=6,
                                   norm_layer=nn.BatchNorm2d)
@@ -50,31 +51,36 @@ def _stock_resnet50(size_hw):
 
 
 VARIANTS = {
-    "compact": lambda hw: build_from_config(ModelConfig(NUM_CLASSES, hw)),
-    "compact-fpn64": lambda hw: build_from_config(ModelConfig(NUM_CLASSES, hw, fpn_channels=64)),
-    "compact-stride8": lambda hw: build_from_config(
-        ModelConfig(NUM_CLASSES, hw, backbone_layers=("6", "12", "16"), anchor_sizes=(32, 64, 128, 256))),
+    "compact": lambda hw: build_from_config(ModelConfig(NUM_CLASSES, hw)),  # the shipped build: FPN 64 wide
+    "compact-fpn128": lambda hw: build_from_config(ModelConfig(NUM_CLASSES, hw, fpn_channels=128)),
+    "compact-fpn128-stride8": lambda hw: build_from_config(ModelConfig(
+        NUM_CLASSES, hw, fpn_channels=128, backbone_layers=("6", "12", "16"), anchor_sizes=(32, 64, 128, 256))),
     "stock-mobilenet-fpn": _stock_mobilenet_fpn,
     "stock-resnet50": _stock_resnet50,
 }
 
 
-def time_inference(model: MaskRCNN, size_hw, frames: int) -> list[float]:
-    """Per-frame wall times [ms] of model([frame]) in eval mode, after one warm-up frame."""
+def time_inference(model: MaskRCNN, size_hw, frames: int, detections: int = 30) -> tuple[list[float], list[float]]:
+    """Per-frame wall and process-CPU times [ms] of model([frame]) in eval mode with ``detections``
+    masks per frame (an untrained model fills every slot), after one warm-up frame. With one
+    thread, CPU time is the cost on a dedicated core even when other jobs share the machine."""
     model.eval()
+    model.roi_heads.detections_per_img = detections
     x = torch.rand(3, *size_hw)
-    times = []
+    wall, cpu = [], []
     with torch.inference_mode():
         model([x])
         for _ in range(frames):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             model([x])
-            times.append((time.perf_counter() - t0) * 1000.0)
-    return times
+            wall.append((time.perf_counter() - t0) * 1000.0)
+            cpu.append((time.process_time() - c0) * 1000.0)
+    return wall, cpu
 
 
-def time_training(model: MaskRCNN, size_hw, batch: int, steps: int, seed: int = 0) -> list[float]:
-    """Wall time [s] per SGD step (forward, backward, update) on synthetic frames, after one warm-up step."""
+def time_training(model: MaskRCNN, size_hw, batch: int, steps: int, seed: int = 0) -> tuple[list[float], list[float]]:
+    """Wall and process-CPU time [s] per SGD step (forward, backward, update) on synthetic frames,
+    after one warm-up step."""
     rng = np.random.default_rng(seed)
     images, targets = [], []
     for _ in range(batch):
@@ -89,16 +95,17 @@ def time_training(model: MaskRCNN, size_hw, batch: int, steps: int, seed: int = 
                         "masks": torch.from_numpy(m)})
     model.train()
     opt = torch.optim.SGD(model.parameters(), lr=1e-3, momentum=0.9)
-    times = []
+    wall, cpu = [], []
     for k in range(steps + 1):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         loss = sum(model(images, targets).values())
         opt.zero_grad()
         loss.backward()
         opt.step()
         if k:
-            times.append(time.perf_counter() - t0)
-    return times
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+    return wall, cpu
 
 
 def main(argv=None) -> int:
@@ -121,15 +128,19 @@ def main(argv=None) -> int:
             model = VARIANTS[name](hw)
             row["params"] = count_parameters(model)
             row["weights_mb"] = round(state_dict_bytes(model) / 1e6, 1)
-            t = time_inference(model, hw, 3 if heavy else args.frames)
-            row[f"infer_ms_{hw[1]}x{hw[0]}"] = round(statistics.median(t), 1)
+            for n in (30, 10):
+                wall, cpu = time_inference(model, hw, 3 if heavy else args.frames, detections=n)
+                row[f"infer_ms_{hw[1]}x{hw[0]}_det{n}"] = round(statistics.median(wall), 1)
+                row[f"infer_cpu_ms_{hw[1]}x{hw[0]}_det{n}"] = round(statistics.median(cpu), 1)
         if not args.no_train:
             for batch in (2, 4):
                 if heavy and batch == 4:
                     continue
                 torch.manual_seed(0)
-                t = time_training(VARIANTS[name]((240, 320)), (240, 320), batch, 1 if heavy else args.train_steps)
-                row[f"train_s_per_step_b{batch}"] = round(statistics.median(t), 2)
+                steps = 1 if heavy else args.train_steps
+                wall, cpu = time_training(VARIANTS[name]((240, 320)), (240, 320), batch, steps)
+                row[f"train_s_per_step_b{batch}"] = round(statistics.median(wall), 2)
+                row[f"train_cpu_s_per_step_b{batch}"] = round(statistics.median(cpu), 2)
         rows.append(row)
         print(json.dumps(row), flush=True)
     if args.json:

@@ -196,6 +196,7 @@ def train(cfg: TrainConfig) -> dict:
     if test_set is not None:
         metrics["test"] = evaluate(model, test_set, device, progress=cfg.progress, desc="test")
     iterations = sum(h["iterations"] for h in history)
+    step_seconds = sum(h["seconds"] for h in history)  # optimiser steps only, without validation
     card = {
         "input_size_hw": list(model_config.image_size_hw),
         "data": {"dir": str(cfg.data), "dataset": train_set.info,
@@ -205,7 +206,7 @@ def train(cfg: TrainConfig) -> dict:
                    "iterations_per_epoch": len(loader)},
         "metrics": metrics,
         "training": {"complete": epochs_done >= cfg.epochs, "stopped": stopped, "seconds": round(train_seconds, 1),
-                     "iterations": iterations, "s_per_iteration": round(train_seconds / max(1, iterations), 3),
+                     "iterations": iterations, "s_per_iteration": round(step_seconds / max(1, iterations), 3),
                      "checkpoint": str(cfg.checkpoints / "last.pt"), "history": history},
         "hardware": hardware(device),
         "versions": {"torch": torch.__version__, "torchvision": torchvision.__version__,

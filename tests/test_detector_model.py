@@ -8,7 +8,14 @@ import pytest
 import torch
 from torchvision.ops import FrozenBatchNorm2d
 
-from detectors.model import BACKBONE_STRIDES, ModelConfig, build_from_config, build_model, count_parameters
+from detectors.model import (
+    BACKBONE_STRIDES,
+    ModelConfig,
+    build_from_config,
+    build_model,
+    count_parameters,
+    pyramid_options,
+)
 
 # Tests share these 2 cores with other jobs: with 2 intra-op threads and one core busy, OpenMP stalls make
 # the model several times slower; one thread keeps the suite well under a minute.
@@ -85,10 +92,22 @@ def test_compact_size_fits_the_weights_budget(model):
     assert count_parameters(model) * 4 < 25e6
 
 
+def test_pyramid_options_pick_layers_and_anchors():
+    assert pyramid_options((4, 8, 16, 32)) == {"backbone_layers": ("3", "6", "12", "16"),
+                                               "anchor_sizes": (16, 32, 64, 128, 256)}
+    assert ModelConfig(num_classes=3).backbone_layers == pyramid_options((4, 8, 16, 32))["backbone_layers"]
+    o = pyramid_options((8, 16, 32), fpn_channels=128)
+    assert o["anchor_sizes"] == (32, 64, 128, 256) and o["fpn_channels"] == 128
+    ModelConfig(num_classes=3, **o)
+    for bad in ((3, 8), (16, 8), ()):
+        with pytest.raises(ValueError, match="pyramid strides"):
+            pyramid_options(bad)
+
+
 def test_config_round_trips_and_rejects_bad_fields():
-    c = ModelConfig(num_classes=7, image_size_hw=(480, 640), fpn_channels=64)
+    c = ModelConfig(num_classes=7, image_size_hw=(480, 640), fpn_channels=128)
     assert ModelConfig.from_dict(c.to_dict()) == c
-    assert count_parameters(build_from_config(c)) < count_parameters(build_model(7, (480, 640)))
+    assert count_parameters(build_from_config(c)) > count_parameters(build_model(7, (480, 640)))
     with pytest.raises(ValueError, match="num_classes"):
         ModelConfig(num_classes=1)
     with pytest.raises(ValueError, match="anchor_sizes"):

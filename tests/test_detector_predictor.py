@@ -17,6 +17,8 @@ from detectors.weights_file import REGENERATE, WeightsError, load_weights, save_
 # the model several times slower; one thread keeps the suite well under a minute.
 torch.set_num_threads(1)
 
+pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")  # pycocotools, numpy 2
+
 H, W = 240, 320
 CLASSES = ("box", "cylinder")
 
@@ -60,6 +62,19 @@ def test_bad_frames_say_what_was_expected(detector, frame, expected):
 def test_no_detections_is_an_empty_list(weights):
     strict = MaskRCNNDetector.load(weights, score_threshold=1.0)
     assert strict.detect(np.zeros((H, W, 3), dtype=np.uint8)) == []
+
+
+def test_evaluating_a_model_that_finds_nothing(weights, tmp_path):
+    from detectors.coco_dataset import CocoSegmentation
+    from detectors.engine import evaluate
+    from detectors.synthetic import write_synthetic_dataset
+
+    data = write_synthetic_dataset(tmp_path / "d", {"train": 1, "test": 2}, seed=4)
+    strict = MaskRCNNDetector.load(weights, score_threshold=1.0)
+    test = CocoSegmentation(data, "test")
+    test.classes = CLASSES  # same count as the synthetic classes; names do not matter here
+    m = evaluate(strict.model, test, torch.device("cpu"))
+    assert m["mask_ap50"] == 0.0 and m["agnostic_mask_ap50_heldout"] == 0.0 and m["frames"] == 2
 
 
 def test_missing_weights_name_the_file_and_the_command(tmp_path):

@@ -39,6 +39,9 @@ def register(sub) -> None:
                    "checkpoint, weights and card")
     t.add_argument("--workers", type=int, help="DataLoader workers (default 0 on CPU, 4 on CUDA)")
     t.add_argument("--eval-every", type=int, default=1, help="validate every N epochs (default %(default)s)")
+    t.add_argument("--pyramid-strides", type=int, nargs="+", metavar="S",
+                   help="backbone strides feeding the FPN, of 2 4 8 16 32 (default 4 8 16 32; anchors 4 strides wide)")
+    t.add_argument("--fpn-channels", type=int, help="FPN width (default 64)")
     t.add_argument("--no-progress", action="store_true", help="no progress bars")
     t.set_defaults(func=run_train)
 
@@ -59,14 +62,20 @@ def register(sub) -> None:
 
 
 def run_train(args) -> int:
+    from detectors.model import pyramid_options
     from detectors.train import TrainConfig, train
 
+    model = {}
+    if args.pyramid_strides is not None:
+        model = pyramid_options(tuple(args.pyramid_strides), args.fpn_channels)
+    elif args.fpn_channels is not None:
+        model = {"fpn_channels": args.fpn_channels}
     cfg = TrainConfig(
         data=Path(args.data), out=Path(args.out), epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
         optimizer=args.optimizer, weight_decay=args.weight_decay, warmup_iters=args.warmup_iters, seed=args.seed,
         device=args.device, max_minutes=args.max_minutes, resume=args.resume,
         checkpoint_dir=None if args.checkpoint_dir is None else Path(args.checkpoint_dir), workers=args.workers,
-        eval_every=args.eval_every, progress=not args.no_progress,
+        eval_every=args.eval_every, progress=not args.no_progress, model=model,
     )
     card = train(cfg)
     test = card["metrics"].get("test") or card["metrics"].get("val") or {}
