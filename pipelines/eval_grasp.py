@@ -90,9 +90,9 @@ def match_by_iou(true_masks: list[np.ndarray], detected_masks: list[np.ndarray],
         return []
     T = np.stack([m.reshape(-1) for m in true_masks]).astype(np.float32)
     D = np.stack([m.reshape(-1) for m in detected_masks]).astype(np.float32)
-    inter = T @ D.T
-    union = T.sum(1)[:, None] + D.sum(1)[None, :] - inter
-    iou = np.where(union > 0, inter / np.maximum(union, 1), 0.0)
+    inter = (T @ D.T).astype(np.float64)  # pixel counts: exact in float32 below 2**24
+    union = T.sum(1, dtype=np.float64)[:, None] + D.sum(1, dtype=np.float64)[None, :] - inter
+    iou = np.where(union > 0, inter / np.maximum(union, 1.0), 0.0)
     rows, cols = linear_sum_assignment(-iou)
     return [(int(r), int(c), float(iou[r, c])) for r, c in zip(rows, cols) if iou[r, c] >= min_iou]
 
