@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-WALL_KEYS = ("wall_s", "cycle_s_wall", "real_time_factor", "render_fps", "wall_s_per_pick", "calibration_wall_s",
-             "video_wall_s")
+WALL_KEYS = ("wall_s", "cycle_s_wall", "mean_cycle_s_wall", "real_time_factor", "render_fps", "wall_s_per_pick",
+             "calibration_wall_s", "video_wall_s")
 
 
 @dataclass
