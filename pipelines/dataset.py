@@ -95,7 +95,7 @@ class Randomisation:
     blur_probability: float = 0.2
     blur_sigma_px: tuple[float, float] = (0.4, 0.9)
     belt_grey: tuple[float, float] = (0.08, 0.3)
-    zone_half_along_m: float = 0.5
+    zone_half_along_m: float = 0.8
     zone_half_across_m: float = 0.23
 
     def as_json(self) -> dict:
