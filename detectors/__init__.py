@@ -4,6 +4,7 @@ Public surface (this package imports no torch; the modules below do)::
 
     detectors.detection     Detection, Detector (Protocol), check_rgb
     detectors.predictor     MaskRCNNDetector.load(path).detect(rgb) -> list[Detection]
+    detectors.oracle        OracleDetector (the segmentation-buffer twin), frame_detector
     detectors.model         ModelConfig, build_model, build_from_config
     detectors.coco_format   the dataset format on disk: SplitWriter, write_dataset_json, readers
     detectors.coco_dataset  CocoSegmentation (torch Dataset), collate
