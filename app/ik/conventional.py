@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.ik.inputs import check_count, check_seed, check_target
-from app.ik.result import IKResult, converged, make_result, wrap_revolute
-from app.spatial import paper_metric
+from app.ik.result import IKResult, iterate_paper_method
 
 DEFAULT_TOLERANCE = 1e-5
 
@@ -36,14 +35,8 @@ def solve_conventional(chain, T_target, seed=None, alpha=None, max_iterations: i
     q = check_seed(chain, seed).copy()
     max_iterations = check_count(max_iterations, "max_iterations", 0)
     a = np.ones(chain.dof) if alpha is None else chain.check_q(alpha, name="alpha")
-    it = 0
-    for it in range(1, max_iterations + 1):
-        T = chain.forward(q)
-        if converged(T_target, T, tolerance):
-            it -= 1
-            break
-        q = q + a * (np.linalg.pinv(chain.jacobian(q)) @ velocity_vector(T_target, T))
-        if history is not None:
-            history.append(paper_metric(T_target, chain.forward(q)))
-    # The paper lets q run free; report the equivalent angles in [-pi, pi).
-    return make_result("conventional", chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)
+
+    def step(q, T):  # eq. 26
+        return q + a * (np.linalg.pinv(chain.jacobian(q)) @ velocity_vector(T_target, T))
+
+    return iterate_paper_method("conventional", chain, T_target, q, step, max_iterations, tolerance, history)

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from app.ik.inputs import check_count, check_seed, check_target
-from app.ik.result import IKResult, converged, make_result, wrap_revolute
-from app.spatial import paper_error_vector, paper_metric
+from app.ik.result import IKResult, iterate_paper_method
+from app.spatial import paper_error_vector
 
 DEFAULT_TOLERANCE = 1e-5
 
@@ -62,14 +62,8 @@ def solve_proposed(chain, T_target, seed=None, max_iterations: int = 100,
     T_target = check_target(T_target)
     q = check_seed(chain, seed).copy()
     max_iterations = check_count(max_iterations, "max_iterations", 0)
-    it = 0
-    for it in range(1, max_iterations + 1):
-        T = chain.forward(q)
-        if converged(T_target, T, tolerance):
-            it -= 1
-            break
-        q = q - np.linalg.pinv(paper_jacobian(chain, q, T_target)) @ paper_error_vector(T_target, T)
-        if history is not None:
-            history.append(paper_metric(T_target, chain.forward(q)))
-    # The paper lets q run free; report the equivalent angles in [-pi, pi).
-    return make_result("proposed", chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)
+
+    def newton_step(q, T):  # eq. 37
+        return q - np.linalg.pinv(paper_jacobian(chain, q, T_target)) @ paper_error_vector(T_target, T)
+
+    return iterate_paper_method("proposed", chain, T_target, q, newton_step, max_iterations, tolerance, history)

@@ -67,3 +67,23 @@ def wrap_revolute(chain, q: np.ndarray) -> np.ndarray:
     rev = chain.joint_types == 0
     q[rev] = (q[rev] + np.pi) % (2 * np.pi) - np.pi
     return q
+
+
+def iterate_paper_method(solver: str, chain, T_target: np.ndarray, q: np.ndarray, step, max_iterations: int,
+                         tolerance: float, history: list | None = None) -> IKResult:
+    """The loop the paper's three methods share: q = step(q, T) until converged or out of budget.
+
+    step(q, T) -> next q, with T = FK(q). history, if given, receives |eq. 38| after every
+    iteration (Figure 7). The paper lets q run free; the result reports the equivalent angles
+    in [-pi, pi).
+    """
+    it = 0
+    for it in range(1, max_iterations + 1):
+        T = chain.forward(q)
+        if converged(T_target, T, tolerance):
+            it -= 1
+            break
+        q = step(q, T)
+        if history is not None:
+            history.append(paper_metric(T_target, chain.forward(q)))
+    return make_result(solver, chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)

@@ -13,8 +13,8 @@ from functools import lru_cache
 import numpy as np
 
 from app.ik.inputs import check_count, check_seed, check_target
-from app.ik.result import IKResult, converged, make_result, wrap_revolute
-from app.spatial import paper_error_vector, paper_metric
+from app.ik.result import IKResult, iterate_paper_method
+from app.spatial import paper_error_vector
 
 DEFAULT_TOLERANCE = 1e-5
 
@@ -62,15 +62,8 @@ def solve_symbolic(chain, T_target, seed=None, max_iterations: int = 100,
     q = check_seed(chain, seed).copy()
     max_iterations = check_count(max_iterations, "max_iterations", 0)
     jac, _ = symbolic_jacobian(chain)
-    it = 0
-    for it in range(1, max_iterations + 1):
-        T = chain.forward(q)
-        if converged(T_target, T, tolerance):
-            it -= 1
-            break
-        J = np.array(jac(q, T_target), dtype=float)
-        q = q - np.linalg.pinv(J) @ paper_error_vector(T_target, T)
-        if history is not None:
-            history.append(paper_metric(T_target, chain.forward(q)))
-    # The paper lets q run free; report the equivalent angles in [-pi, pi).
-    return make_result("symbolic", chain, T_target, wrap_revolute(chain, q), it, tolerance, tolerance)
+
+    def newton_step(q, T):  # eq. 37 with the Jacobian of eq. 39
+        return q - np.linalg.pinv(np.array(jac(q, T_target), dtype=float)) @ paper_error_vector(T_target, T)
+
+    return iterate_paper_method("symbolic", chain, T_target, q, newton_step, max_iterations, tolerance, history)
