@@ -33,8 +33,8 @@ from app.sim.sphere_fit import detect_sphere, hue_band_for
 from app.sim.world import World
 
 # Where the sphere centre may go [m], base frame: above the belt's pick zone, below the camera.
-REGION_LOW_M = (0.65, -0.45, 1.0)
-REGION_HIGH_M = (1.35, 0.45, 1.45)
+REGION_LOW_M = (0.65, -0.45, 0.95)
+REGION_HIGH_M = (1.45, 0.45, 1.65)
 CANDIDATES = 600
 TILT_DEG = 25.0  # the flange's z axis points at the camera within this angle
 MIN_CLEARANCE_M = 0.05  # arm to belt, bins and floor at every chosen pose
@@ -134,7 +134,8 @@ def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[Plann
     eye = np.asarray(cam.eye_m, dtype=float)
     z_axes = np.array([_tilted(eye - c, np.radians(TILT_DEG), rng) for c in centres])
     rolls = rng.uniform(-np.pi, np.pi, size=CANDIDATES)
-    alive = np.ones(CANDIDATES, dtype=bool)
+    # Only candidates in the nominal view compete (a narrow field of view rejects most of the region).
+    alive = np.array([_in_view(cam, K, T_base_cam, c, tool.radius_m) for c in centres])
     chosen: list[PlannedPose] = []
     seed_q = np.asarray(world.config.arm.home_q, dtype=float)
     middle = 0.5 * (np.array(REGION_LOW_M) + np.array(REGION_HIGH_M))
@@ -154,8 +155,6 @@ def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[Plann
         score[~alive] = -np.inf
         k = int(np.argmax(score))
         alive[k] = False
-        if not _in_view(cam, K, T_base_cam, centres[k], tool.radius_m):
-            continue
         result = flange_solver.solve(_flange_pose(centres[k], z_axes[k], rolls[k], tool.offset_m), seed_q)
         if not result.success or world.arm_clearance(result.q) < MIN_CLEARANCE_M:
             continue
