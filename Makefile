@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/graspdemo demo
+	$(BIN)/graspdemo run --scenario default --out out/demo
 
 lint: $(STAMP)
 	$(BIN)/ruff check app detectors pipelines tests

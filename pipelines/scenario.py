@@ -30,7 +30,7 @@ from pathlib import Path
 
 from app.calibration import METHODS
 from app.paths import REPO_ROOT
-from app.sim.config import RENDERERS
+from app.sim.config import RENDERERS, CameraConfig
 from app.sim.objects import OBJECT_CLASSES
 
 SCENARIO_DIR = REPO_ROOT / "scenarios"
@@ -73,14 +73,15 @@ class RobotSpec:
 class CameraSpec:
     """The cell camera: eye and target [m] in the robot base frame, optics, noise, renderer."""
 
-    eye_m: tuple[float, float, float] = (1.9, 0.0, 2.1)
-    target_m: tuple[float, float, float] = (1.0, 0.0, 0.8)
-    fovy_deg: float = 60.0
-    width_px: int = 640
-    height_px: int = 480
-    depth_noise_m_at_1m: float = 0.0
-    rgb_noise_std: float = 0.0
-    renderer: str = "auto"
+    # Defaults are the cell's own (app.sim.config.CameraConfig), kept in one place.
+    eye_m: tuple[float, float, float] = CameraConfig.eye_m
+    target_m: tuple[float, float, float] = CameraConfig.target_m
+    fovy_deg: float = CameraConfig.fovy_deg
+    width_px: int = CameraConfig.width_px
+    height_px: int = CameraConfig.height_px
+    depth_noise_m_at_1m: float = CameraConfig.depth_noise_m_at_1m
+    rgb_noise_std: float = CameraConfig.rgb_noise_std
+    renderer: str = CameraConfig.renderer
 
     def check(self, p: str) -> None:
         _range(f"{p}.fovy_deg", self.fovy_deg, 10.0, 120.0)
