@@ -17,6 +17,16 @@ annotated: they are background.
 
 The few PyBullet calls this needs beyond World's API (a pose with roll, a tint, a jittered
 view with its own light) sit in :class:`CellStage`, through the world's client id.
+
+World restarts: PyBullet's EGL renderer stops drawing *every* newly created body once about 300
+textured meshes (the duck: a texture per load, not freed by removeBody) have been loaded into one
+client (measured: the 301st duck renders blank; 4,000 boxes or 1,200 mugs do not). The generator
+therefore builds a fresh World before a frame could pass ``mesh_loads_per_world`` mesh loads.
+The restart points follow from the seed, so runs stay byte-identical. A frame's scene does not
+depend on history, but EGL's draw order does (removed bodies reorder its instance list), and
+that decides depth ties: a frame rendered after a restart differs from the same frame rendered
+mid-run in a few hundred background pixels (measured over 10 frames: 0-1 % of the pixels, mostly
+the camera mast against the belt frame; annotations unchanged).
 """
 
 from __future__ import annotations
@@ -37,6 +47,8 @@ from detectors.coco_format import DATASET_FILE, SPLITS, SplitWriter, write_datas
 from pipelines.placement import Layout, PickZone, circle_footprint, rectangle_footprint
 
 MIN_VISIBLE_PX = 30  # an instance needs this many visible pixels to be annotated
+MESH_LOADS_PER_WORLD = 250  # below the ~300 textured meshes after which EGL draws nothing new
+BLANK_FRAME_OBJECTS = 4  # this many objects in a frame and none visible: the renderer has failed
 SPLIT_FRACTIONS = {"val": 0.1, "test": 0.1}  # train takes the rest
 
 HELDOUT_IDENTITIES: dict[str, ObjectClass] = {
@@ -95,7 +107,7 @@ class Randomisation:
     blur_probability: float = 0.2
     blur_sigma_px: tuple[float, float] = (0.4, 0.9)
     belt_grey: tuple[float, float] = (0.08, 0.3)
-    zone_half_along_m: float = 0.8
+    zone_half_along_m: float = 0.8  # at most: clipped to what the nominal camera sees
     zone_half_across_m: float = 0.23
 
     def as_json(self) -> dict:
@@ -118,8 +130,13 @@ class DatasetConfig:
     randomisation: Randomisation = field(default_factory=Randomisation)
     progress: bool = True
     overwrite: bool = False
+    mesh_loads_per_world: int = MESH_LOADS_PER_WORLD
 
     def __post_init__(self):
+        limit = self.randomisation.objects[1] + len(HELDOUT_IDENTITIES) + len(OBJECT_CLASSES)
+        if not isinstance(self.mesh_loads_per_world, int) or self.mesh_loads_per_world < limit:
+            raise ValueError(f"mesh_loads_per_world: got {self.mesh_loads_per_world!r}; expected an integer >= "
+                             f"{limit} (one frame's objects plus the meshes measured at start)")
         if not isinstance(self.images, int) or self.images < 3:
             raise ValueError(f"images: got {self.images!r}; expected an integer >= 3 (train, val and test need "
                              "one frame each)")
@@ -339,6 +356,28 @@ class RenderedFrame:
         return [i for i in self.instances if i.kind != "distractor" and i.area_px >= MIN_VISIBLE_PX]
 
 
+def visible_half_along(K: np.ndarray, T_base_cam: np.ndarray, size_wh: tuple[int, int], centre, along, lateral,
+                       half_across_m: float, limit_m: float, step_m: float = 0.005) -> float:
+    """How far [m] (up to ``limit_m``) the zone may reach along the belt from ``centre`` (3,) with the
+    belt-level corners ``half_across_m`` to either side still inside the nominal image."""
+    W, H = size_wh
+    centre = np.asarray(centre, dtype=float)
+    a = np.array([along[0], along[1], 0.0])
+    lat = np.array([lateral[0], lateral[1], 0.0])
+    T_cam_base = np.linalg.inv(T_base_cam)
+    reach = 0.0
+    for t in np.arange(step_m, limit_m + 1e-9, step_m):
+        corners = np.array([centre + s * t * a + q * half_across_m * lat for s in (-1, 1) for q in (-1, 1)])
+        uv, z = pinhole.project(K, pinhole.transform_points(T_cam_base, corners))
+        if np.any(z <= 0) or np.any(uv < 0) or np.any(uv[:, 0] > W - 1) or np.any(uv[:, 1] > H - 1):
+            break
+        reach = float(t)
+    if reach <= 0:
+        raise ValueError(f"zone: the belt {half_across_m} m to either side of the pick point is not in the camera's "
+                         "view; check CameraConfig or Randomisation.zone_half_across_m")
+    return reach
+
+
 class CellStage:
     """The reused world and the few PyBullet calls frames need beyond its API (through its client id).
 
@@ -353,18 +392,25 @@ class CellStage:
         self.belt_top_m = world.conveyor.config.top_height_m
         pick = world.conveyor.pick_point
         along = world.conveyor.direction[:2]
-        self.zone = zone or PickZone((float(pick[0]), float(pick[1])), (float(along[0]), float(along[1])),
-                                     randomisation.zone_half_along_m, randomisation.zone_half_across_m)
         self.T_base_cam = world.camera.T_base_cam.copy()
         self.K = world.camera.K.copy()
         c = world.config.camera
+        if zone is None:
+            half_along = visible_half_along(self.K, self.T_base_cam, (c.width_px, c.height_px), pick, along,
+                                            world.conveyor.lateral[:2], randomisation.zone_half_across_m,
+                                            randomisation.zone_half_along_m)
+            zone = PickZone((float(pick[0]), float(pick[1])), (float(along[0]), float(along[1])), half_along,
+                            randomisation.zone_half_across_m)
+        self.zone = zone
         self._projection = pinhole.projection_matrix_gl(c.width_px, c.height_px, c.fovy_deg, c.near_m, c.far_m)
+        self.mesh_loads = 0  # meshes loaded into this client so far (see the module docstring)
         self.mesh_bounds = {name: self._mesh_bounds(cls) for name, cls in
                             {**OBJECT_CLASSES, **HELDOUT_IDENTITIES}.items() if cls.shape == "mesh"}
 
     def _mesh_bounds(self, cls: ObjectClass) -> tuple[np.ndarray, np.ndarray]:
         """A mesh's x-y extent at scale 1 and yaw 0, relative to its base frame [m]."""
         body = create_body(self.world.sim, cls, (1.0,), 0.1, None, (0.0, 5.0), self.belt_top_m, 0.0)
+        self.mesh_loads += 1
         lo, hi = (np.array(v) for v in self.p.getAABB(body, -1, physicsClientId=self.cid))
         base = np.array(self.p.getBasePositionAndOrientation(body, physicsClientId=self.cid)[0])
         self.p.removeBody(body, physicsClientId=self.cid)
@@ -379,6 +425,7 @@ class CellStage:
             rgb = item.rgb if cls.shape != "mesh" else None
             body = create_body(self.world.sim, cls, item.size, cls.mass_kg[0], rgb, item.xy, self.belt_top_m,
                                item.yaw_rad)
+            self.mesh_loads += cls.shape == "mesh"
             if item.lying:  # on its side: axis horizontal, along the yawed local y
                 quat = self.p.getQuaternionFromEuler([math.pi / 2, 0.0, item.yaw_rad])
                 centre = [item.xy[0], item.xy[1], self.belt_top_m + item.size[0]]
@@ -435,6 +482,10 @@ class CellStage:
         finally:
             self.clear(bodies)
         instances = tuple(Instance(b, item.kind, item.name, seg == b) for b, item in zip(bodies, scene.items))
+        objects = [i for i in instances if i.kind != "distractor"]
+        if len(objects) >= BLANK_FRAME_OBJECTS and not any(i.area_px for i in objects):
+            raise RuntimeError(f"frame {scene.index}: none of its {len(objects)} objects was drawn; the renderer "
+                               f"stopped drawing new bodies after {self.mesh_loads} mesh loads")
         return RenderedFrame(scene, photometric(rgb, scene, rng), seg, instances, render_s)
 
 
@@ -477,12 +528,20 @@ def generate_dataset(config: DatasetConfig) -> dict:
     counts = {s: {"frames": 0, "objects": 0, "heldout": 0, "dropped_small": 0} for s in SPLITS}
     cell = CellConfig(camera=config.camera(), classes=config.classes)
     render_s = 0.0
-    with World(cell, rng=np.random.default_rng(config.seed)) as world:
-        stage = CellStage(world, randomisation=config.randomisation)
-        stage.render(stage.T_base_cam, (0.0, 0.0, 1.0))  # the renderer's one-off set-up, outside the timing
+    worlds = 0
+    world = stage = None
+    max_meshes = config.randomisation.objects[1]
+    try:
         start = time.perf_counter()
         for k in tqdm(range(config.images), desc="dataset", unit="frame", disable=not config.progress,
                       file=sys.stderr):
+            if stage is None or stage.mesh_loads + max_meshes > config.mesh_loads_per_world:
+                if world is not None:
+                    world.close()
+                world = World(cell, rng=np.random.default_rng(config.seed))
+                stage = CellStage(world, randomisation=config.randomisation)
+                stage.render(stage.T_base_cam, (0.0, 0.0, 1.0))  # the renderer's one-off set-up
+                worlds += 1
             split = SPLITS[int(np.searchsorted(bounds, k, side="right"))]
             frame = render_frame(stage, config.seed, k, split, config.classes, config.randomisation)
             render_s += frame.render_s
@@ -500,7 +559,10 @@ def generate_dataset(config: DatasetConfig) -> dict:
             c["dropped_small"] += sum(i.kind != "distractor" and 0 < i.area_px < MIN_VISIBLE_PX
                                       for i in frame.instances)
         wall_s = time.perf_counter() - start
-        renderer, K = world.renderer, stage.K
+        renderer, K, T_nominal = world.renderer, stage.K, stage.T_base_cam
+    finally:
+        if world is not None:
+            world.close()
     for writer in writers.values():
         writer.close()
     cam = cell.camera
@@ -509,7 +571,7 @@ def generate_dataset(config: DatasetConfig) -> dict:
         seed=config.seed, image_size_hw=[cam.height_px, cam.width_px], min_visible_px=MIN_VISIBLE_PX,
         camera={"width_px": cam.width_px, "height_px": cam.height_px, "fovy_deg": cam.fovy_deg,
                 "near_m": cam.near_m, "far_m": cam.far_m, "renderer": renderer, "K": np.round(K, 9).tolist(),
-                "T_base_cam_nominal": np.round(stage.T_base_cam, 9).tolist()},
+                "T_base_cam_nominal": np.round(T_nominal, 9).tolist()},
         identities={
             "seen": {n: _describe(object_class(n)) for n in config.classes},
             "heldout": {n: _describe(c) for n, c in HELDOUT_IDENTITIES.items()},
@@ -519,7 +581,7 @@ def generate_dataset(config: DatasetConfig) -> dict:
         },
         randomisation=config.randomisation.as_json(), counts=counts)
     return {"out": str(out), "images": config.images, "splits": sizes, "counts": counts, "renderer": renderer,
-            "image_size_hw": [cam.height_px, cam.width_px], "seed": config.seed, "wall_s": wall_s,
+            "image_size_hw": [cam.height_px, cam.width_px], "seed": config.seed, "wall_s": wall_s, "worlds": worlds,
             "frames_per_s": config.images / wall_s if wall_s > 0 else float("nan"),
             "render_frames_per_s": config.images / render_s if render_s > 0 else float("nan")}
 

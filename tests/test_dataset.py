@@ -37,13 +37,30 @@ def _files(root):
 
 def test_same_seed_gives_identical_files(dataset, tmp_path):
     root, summary = dataset
-    assert summary["splits"] == {"train": 4, "val": 1, "test": 1}
+    assert summary["splits"] == {"train": 4, "val": 1, "test": 1} and summary["worlds"] == 1
     again = tmp_path / "b"
     generate_dataset(DatasetConfig(images=IMAGES, out=again, seed=SEED, progress=False))
     a, b = _files(root), _files(again)
     assert sorted(a) == sorted(b)
     assert len([k for k in a if k.endswith(".png")]) == IMAGES
     assert all(a[k] == b[k] for k in a), [k for k in a if a[k] != b[k]]
+
+
+def test_world_restarts_change_no_annotation(dataset, tmp_path):
+    import cv2
+
+    root, _ = dataset
+    again = tmp_path / "c"
+    # the smallest mesh budget rebuilds the world every frame or two
+    restarted = generate_dataset(DatasetConfig(images=IMAGES, out=again, seed=SEED, progress=False,
+                                               mesh_loads_per_world=19))
+    assert restarted["worlds"] > 1
+    for split in ("train", "val", "test"):
+        a, b = read_split(root, split), read_split(again, split)
+        assert [x["segmentation"] for x in a["annotations"]] == [x["segmentation"] for x in b["annotations"]]
+        for image in a["images"]:  # EGL's draw order (history) only decides depth ties in the background
+            pa, pb = (cv2.imread(str(r / split / image["file_name"])) for r in (root, again))
+            assert np.mean(np.any(pa != pb, axis=2)) < 0.03
 
 
 def test_masks_are_the_segmentation_buffers_visible_pixels(dataset):
@@ -94,10 +111,11 @@ def test_coco_file_loads_with_pycocotools_and_the_torch_reader(dataset):
     ann = coco.loadAnns(coco.getAnnIds())[0]
     assert np.array_equal(coco.annToMask(ann).astype(bool), decode_mask(ann["segmentation"]))
     data = CocoSegmentation(root, "train")
-    assert data.image_size_hw == (480, 640)
+    H, W = CellConfig().camera.height_px, CellConfig().camera.width_px
+    assert data.image_size_hw == (H, W)
     image, target = data[0]
-    assert tuple(image.shape) == (3, 480, 640)
-    assert target["masks"].shape[1:] == (480, 640)
+    assert tuple(image.shape) == (3, H, W)
+    assert target["masks"].shape[1:] == (H, W)
     assert all(1 <= int(v) <= len(data.classes) for v in target["labels"])
     test = CocoSegmentation(root, "test", include_heldout=True)
     assert sum(len(test.target(i)["labels"]) for i in range(len(test))) >= 1
@@ -105,15 +123,17 @@ def test_coco_file_loads_with_pycocotools_and_the_torch_reader(dataset):
 
 def test_cli_writes_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "small"
-    args = ["dataset", "--images", "3", "--out", str(out), "--width", "320", "--height", "240", "--json"]
+    args = ["dataset", "--images", "3", "--out", str(out), "--width", "160", "--height", "120", "--json"]
     assert main(args) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["image_size_hw"] == [240, 320] and summary["frames_per_s"] > 0
+    assert summary["image_size_hw"] == [120, 160] and summary["frames_per_s"] > 0
     assert main(args) == 2
     assert "--overwrite" in capsys.readouterr().err
     assert main([*args, "--overwrite"]) == 0
     assert main(["dataset", "--images", "2", "--out", str(tmp_path / "x")]) == 2
     assert "images" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="mesh_loads_per_world"):
+        DatasetConfig(images=3, out=tmp_path / "y", mesh_loads_per_world=18)
 
 
 def test_touching_placement_touches_without_overlap(rng):
