@@ -104,6 +104,7 @@ def _percentile(values, q: float) -> float | None:
 def summarise(measured: list[Measured], false_positives: int) -> dict:
     """Median / p95 / mean / max horizontal errors [mm], overall and per class, and the counts."""
     errors = [m.error_mm for m in measured if m.error_mm is not None]
+    signed = [1000.0 * (m.grasp_xy - m.true_xy) for m in measured if m.grasp_xy is not None]
     centroid = [m.centroid_error_mm for m in measured if m.centroid_error_mm is not None]
     per_class = {}
     for name in sorted({m.class_name for m in measured}):
@@ -122,6 +123,7 @@ def summarise(measured: list[Measured], false_positives: int) -> dict:
         "false_positives": false_positives,
         "class_errors": sum(m.detected_class is not None and m.detected_class != m.class_name for m in measured),
         "median_centroid_error_mm": _percentile(centroid, 50),
+        "mean_error_xy_mm": np.mean(signed, axis=0).tolist() if signed else None,  # bias, base frame x, y
         "per_class": per_class,
     }
 
@@ -253,7 +255,9 @@ def run_eval_grasp(config: EvalGraspConfig, as_json: bool = False) -> dict:
     print(f"horizontal grasp-point error: median {mm(r['median_horizontal_error_mm'])} mm, "
           f"p95 {mm(r['p95_horizontal_error_mm'])} mm, max {mm(r['max_horizontal_error_mm'])} mm over "
           f"{r['objects']} objects (centroid instead: median {mm(r['median_centroid_error_mm'])} mm)")
-    print(f"misses {r['misses']}, false positives {r['false_positives']}, wrong class {r['class_errors']}")
+    bias = "-" if r["mean_error_xy_mm"] is None else "({:.2f}, {:.2f}) mm".format(*r["mean_error_xy_mm"])
+    print(f"mean signed error (base x, y): {bias}; misses {r['misses']}, false positives {r['false_positives']}, "
+          f"wrong class {r['class_errors']}")
     for name, s in r["per_class"].items():
         print(f"  {name:9s} {s['objects']:>4} objects  median {mm(s['median_mm'])} mm  p95 {mm(s['p95_mm'])} mm")
     t = r["target"]
