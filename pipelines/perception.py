@@ -1,6 +1,6 @@
 """Perception pipeline: detections + metric depth + K -> object point clouds, centroids and grasps.
 
-Each detection's mask (eroded, so mixed-depth edge pixels drop out) selects depth pixels that are
+Each detection's mask selects depth pixels that are
 back-projected into the camera frame, cleaned with Open3D (voxel down-sampling, statistical
 outlier removal), mapped into the robot base frame with the *calibrated* T_base_cam (read from
 the calibration file, never the simulator's true pose), and summarised by a centroid, an
@@ -17,7 +17,11 @@ import numpy as np
 from app.grasp import GraspPose, top_down_grasp
 from app.sim.pinhole import depth_points, transform_points
 
-EROSION_PX = 2
+# No erosion: mixed-depth edge pixels fall to the belt or between object and belt, so the top-surface
+# band and the outlier filter drop them, whereas eroding the far edge of the top face (and only the
+# far one: the near edge borders the object's own side) pulls the grasp point towards the camera.
+# Measured with the oracle on 60 objects: median horizontal error 6.2 mm at 2 px, 3.5 mm at 1 px, 0.9 mm at 0.
+EROSION_PX = 0
 VOXEL_M = 0.003
 OUTLIER_NEIGHBOURS = 20
 OUTLIER_STD_RATIO = 2.0
