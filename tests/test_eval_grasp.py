@@ -8,6 +8,7 @@ import pytest
 # torchvision pulls in triton, whose bundled LLVM segfaults when PyBullet's EGL plugin (Mesa
 # llvmpipe's LLVM) is already loaded: import it before any world is built (as eval-grasp does).
 import detectors.predictor  # noqa: F401
+import pipelines.perception
 from app.cli import main
 from pipelines.eval_grasp import EvalGraspConfig, evaluate_grasps, match_by_iou
 
@@ -27,17 +28,16 @@ def test_match_by_iou_pairs_best_overlaps():
     assert match_by_iou([], [a]) == [] and match_by_iou([a], []) == []
 
 
-@pytest.mark.xfail(strict=True, reason="pipelines/perception.py erodes masks by EROSION_PX = 2 before the "
-                   "top-surface extent: the top face's far edge loses ~3.5 mm per pixel, pulling the grasp point "
-                   "~7 mm towards the camera (docs/perception.md)")
+@pytest.mark.xfail(pipelines.perception.EROSION_PX >= 2, strict=True,
+                   reason="pipelines/perception.py erodes masks by EROSION_PX >= 2 before the top-surface extent: "
+                   "the top face's far edge loses its last rows, pulling the grasp point ~6 mm towards the camera "
+                   "(docs/perception.md; measured medians 6.2 / 3.5 / 1.0 mm at 2 / 1 / 0 px)")
 def test_oracle_median_error_meets_the_target():
     r = evaluate_grasps(EvalGraspConfig(objects=OBJECTS, detector="oracle", seed=1))
     assert r["median_horizontal_error_mm"] <= TARGET_MEDIAN_MM
 
 
 def test_measurement_is_exact_without_the_mask_erosion(monkeypatch):
-    import pipelines.perception
-
     monkeypatch.setattr(pipelines.perception, "EROSION_PX", 0)
     r = evaluate_grasps(EvalGraspConfig(objects=OBJECTS, detector="oracle", seed=1))
     assert r["objects"] == r["objects_spawned"] == OBJECTS
