@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+# torchvision must be imported before PyBullet's EGL renderer plugin loads: importing it afterwards
+# segfaults (torchvision pulls in triton, whose LLVM clashes with the renderer's Mesa LLVM).
+import detectors.predictor  # noqa: F401, I001
 from app.sim.arm import top_down_pose
 from app.sim.config import ArmConfig, BeltConfig, BinLayout, CameraConfig, CellConfig, GripperConfig
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M

@@ -81,7 +81,8 @@ class CameraConfig:
     eye_m: tuple[float, float, float] = (1.9, 0.0, 2.1)
     target_m: tuple[float, float, float] = (1.0, 0.0, 0.8)
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    fovy_deg: float = 28.0  # frames the pick zone: objects 20-30 px at 320x240, a quarter of the pixels of 640x480 at 60 deg
+    # 28 deg frames the pick zone: objects 20-30 px at 320x240, a quarter of the pixels of 640x480 at 60 deg.
+    fovy_deg: float = 28.0
     width_px: int = 320
     height_px: int = 240
     near_m: float = 0.3
