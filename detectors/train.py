@@ -207,7 +207,7 @@ def train(cfg: TrainConfig) -> dict:
         "metrics": metrics,
         "training": {"complete": epochs_done >= cfg.epochs, "stopped": stopped, "seconds": round(train_seconds, 1),
                      "iterations": iterations, "s_per_iteration": round(step_seconds / max(1, iterations), 3),
-                     "checkpoint": str(cfg.checkpoints / "last.pt"), "history": history},
+                     "checkpoint": _portable(cfg.checkpoints / "last.pt"), "history": history},
         "hardware": hardware(device),
         "versions": {"torch": torch.__version__, "torchvision": torchvision.__version__,
                      "python": platform.python_version()},
@@ -220,3 +220,11 @@ def train(cfg: TrainConfig) -> dict:
 
 def _fmt(v) -> str:
     return "-" if v is None else f"{v:.3f}"
+
+
+def _portable(path: Path) -> str:
+    """``path`` relative to the repository when it lies inside it (no machine paths in model cards)."""
+    try:
+        return str(Path(path).resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(path)
