@@ -42,6 +42,7 @@ PATH_CLEARANCE_M = 0.02  # ... and along the joint paths between them
 IMAGE_MARGIN_PX = 8
 MIN_VISIBLE_FRACTION = 0.6  # detected pixels / the full disc's, after the mask's erosion
 MAX_PLAN_ATTEMPTS = 200
+SPARE_POSES = 3  # planned beyond the asked-for count, visited only to replace frames that lost the sphere
 COPLANAR_RATIO = 0.2  # smallest / largest singular value of the centred centres must exceed this
 PAPER_METRIC_REPORTED = 1.788e-7
 TARGETS = {  # the acceptance targets: (poses, depth noise [mm at 1 m]) -> (mm, deg)
@@ -204,11 +205,17 @@ def calibrate_in_sim(config: SimCalibrationConfig) -> tuple[dict, list, PairSet,
     cell = CellConfig(camera=camera, sphere_tool=config.sphere)
     rng = np.random.default_rng(config.seed)
     with World(cell, rng=rng) as world:
-        poses = plan_poses(world, config.poses, rng)
+        # Spares are visited only when a frame loses the sphere (the arm can hide it from the camera).
+        try:
+            poses = plan_poses(world, config.poses + SPARE_POSES, rng)
+        except ValueError:
+            poses = plan_poses(world, config.poses, rng)
         band = hue_band_for(config.sphere.rgb)
         T_flange_sphere = world.sphere_tool.T_flange_sphere
         rows, frames = [], []
         for k, pose in enumerate(poses):
+            if sum(r["used"] for r in rows) >= config.poses:
+                break
             if pose.via_home:
                 world.arm.move_joints(world.config.arm.home_q)
             move = world.arm.move_joints(pose.q)
