@@ -199,23 +199,38 @@ def _errors(T_est: np.ndarray, T_true: np.ndarray) -> dict:
             "paper_metric": paper_metric(T_est, T_true)}
 
 
+def _with_spares(world: World, poses: list, config, rows: list):
+    """The planned poses, then, only while frames have lost the sphere (the arm can hide it),
+    up to SPARE_POSES more from a second plan, away from the centres already visited."""
+    yield from poses
+    missing = config.poses - sum(r["used"] for r in rows)
+    if missing <= 0:
+        return
+    try:
+        spares = plan_poses(world, config.poses + SPARE_POSES, np.random.default_rng([config.seed, 1]))
+    except ValueError:
+        return
+    seen = np.array([p.centre_base_m for p in poses])
+    for pose in spares:
+        if missing <= 0:
+            return
+        if np.min(np.linalg.norm(seen - pose.centre_base_m, axis=1)) < 0.05:
+            continue
+        yield replace(pose, via_home=True)  # the route was planned for the first set: go via home
+        missing = config.poses - sum(r["used"] for r in rows)
+
+
 def calibrate_in_sim(config: SimCalibrationConfig) -> tuple[dict, list, PairSet, object]:
     """Run the whole procedure; returns (report dict, frames, pairs, Calibration)."""
     camera = replace(config.camera, depth_noise_m_at_1m=config.depth_noise_mm / 1000.0, renderer=config.renderer)
     cell = CellConfig(camera=camera, sphere_tool=config.sphere)
     rng = np.random.default_rng(config.seed)
     with World(cell, rng=rng) as world:
-        # Spares are visited only when a frame loses the sphere (the arm can hide it from the camera).
-        try:
-            poses = plan_poses(world, config.poses + SPARE_POSES, rng)
-        except ValueError:
-            poses = plan_poses(world, config.poses, rng)
+        poses = plan_poses(world, config.poses, rng)
         band = hue_band_for(config.sphere.rgb)
         T_flange_sphere = world.sphere_tool.T_flange_sphere
         rows, frames = [], []
-        for k, pose in enumerate(poses):
-            if sum(r["used"] for r in rows) >= config.poses:
-                break
+        for k, pose in enumerate(_with_spares(world, poses, config, rows)):
             if pose.via_home:
                 world.arm.move_joints(world.config.arm.home_q)
             move = world.arm.move_joints(pose.q)
