@@ -7,6 +7,7 @@ budget) -> test metrics -> safetensors weights + model card. Entry point: ``gras
 from __future__ import annotations
 
 import datetime
+import hashlib
 import math
 import os
 import platform
@@ -26,7 +27,7 @@ from detectors.coco_dataset import CocoSegmentation, collate
 from detectors.engine import evaluate, train_one_epoch
 from detectors.model import ModelConfig, build_from_config, device_for
 from detectors.transforms import training_transforms
-from detectors.weights_file import save_weights
+from detectors.weights_file import load_weights, read_card, save_weights
 
 OPTIMIZERS = ("adamw", "sgd")
 
@@ -37,6 +38,7 @@ class TrainConfig:
     (at most a tenth of the run); then cosine decay to zero at the last epoch. max_minutes: wall-clock
     budget for this invocation, checked at epoch boundaries (None: no limit). checkpoint_dir:
     None -> out/checkpoints/<out stem>-seed<seed>. model: ModelConfig overrides (e.g. fpn_channels).
+    init: a weights file to start from instead of random init (fine-tuning; see init_from_weights).
     """
 
     data: Path
@@ -57,6 +59,7 @@ class TrainConfig:
     eval_every: int = 1
     progress: bool = True
     model: dict = field(default_factory=dict)
+    init: Path | None = None
 
     def __post_init__(self):
         for name in ("epochs", "batch_size", "eval_every"):
@@ -78,7 +81,7 @@ class TrainConfig:
 
     def recipe(self) -> dict:
         d = asdict(self)
-        for k in ("data", "out", "checkpoint_dir"):
+        for k in ("data", "out", "checkpoint_dir", "init"):
             d[k] = None if d[k] is None else str(d[k])
         for k in ("progress", "resume", "max_minutes", "workers", "device"):
             d.pop(k)
@@ -91,6 +94,41 @@ def seed_everything(seed: int) -> torch.Generator:
     np.random.seed(seed)
     random.seed(seed)
     return torch.Generator().manual_seed(seed)
+
+
+def init_from_weights(model: torch.nn.Module, classes: tuple[str, ...], path: Path) -> dict:
+    """Load a weights file into ``model`` before training (fine-tuning); returns its provenance for the card.
+
+    Same architecture required. The classes of the file must be a prefix of ``classes``: the
+    class-dependent layers (box classifier, box regressor, mask logits), whose first dimension
+    grows with the classes appended, take the file's rows for the old classes and keep their
+    random init for the new ones. Every other tensor must match in shape.
+    """
+    config, old_classes, state = load_weights(path)
+    if tuple(classes[:len(old_classes)]) != tuple(old_classes):
+        raise ValueError(f"init: {path} has classes {list(old_classes)}; the data's classes {list(classes)} must "
+                         "start with them (new classes appended at the end)")
+    own = model.state_dict()
+    mine = {k: v for k, v in model.config.to_dict().items() if k != "num_classes"}
+    theirs = {k: v for k, v in config.to_dict().items() if k != "num_classes"}
+    if mine != theirs:
+        raise ValueError(f"init: {path} was built as {theirs}, this run builds {mine}")
+    grown = []
+    for name, tensor in state.items():
+        target = own[name]
+        if tensor.shape == target.shape:
+            target.copy_(tensor)
+        elif tensor.shape[1:] == target.shape[1:] and tensor.shape[0] < target.shape[0]:
+            target[:tensor.shape[0]].copy_(tensor)
+            grown.append(name)
+        else:
+            raise ValueError(f"init: {path}: tensor {name} has shape {tuple(tensor.shape)}, this model "
+                             f"{tuple(target.shape)}")
+    with open(path, "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()
+    card = read_card(path) or {}
+    return {"file": _portable(path), "sha256": digest, "classes": list(old_classes), "grown_tensors": grown,
+            "card": {k: card.get(k) for k in ("data", "recipe", "metrics", "training", "hardware", "date")}}
 
 
 def warmup_cosine(total_iters: int, warmup_iters: int):
@@ -139,7 +177,13 @@ def train(cfg: TrainConfig) -> dict:
     # Model.
     classes = train_set.classes
     model_config = ModelConfig(num_classes=len(classes) + 1, image_size_hw=train_set.image_size_hw, **cfg.model)
-    model = build_from_config(model_config).to(device)
+    model = build_from_config(model_config)
+    init = None
+    if cfg.init is not None and not cfg.resume:
+        with torch.no_grad():
+            init = init_from_weights(model, classes, Path(cfg.init))
+        print(f"initialised from {cfg.init} (classes {init['classes']}; grown: {', '.join(init['grown_tensors'])})")
+    model = model.to(device)
 
     # Optimiser and schedule (stepped per iteration).
     optimizer = build_optimizer(cfg.optimizer, model, cfg.lr, cfg.weight_decay)
@@ -205,6 +249,7 @@ def train(cfg: TrainConfig) -> dict:
                    "iterations from lr/1000, then cosine to 0", "augmentations": repr(train_set.transforms),
                    "iterations_per_epoch": len(loader)},
         "metrics": metrics,
+        "init": init,
         "training": {"complete": epochs_done >= cfg.epochs, "stopped": stopped, "seconds": round(train_seconds, 1),
                      "iterations": iterations, "s_per_iteration": round(step_seconds / max(1, iterations), 3),
                      "checkpoint": _portable(cfg.checkpoints / "last.pt"), "history": history},

@@ -15,6 +15,13 @@ and the teddy bear, meshes that appear in no train or val frame, under categorie
 (``heldout_classes``) and flagged ``"heldout": true``. Distractors (thin tiles, sticks) are never
 annotated: they are background.
 
+Generic objects (what makes the model find objects it never saw, as SD Mask R-CNN's random
+shapes do): train and val frames also hold pybullet_data's ``random_urdfs`` blobs (1,000
+procedural convex shapes, none of them a mug, a lego brick or a teddy), scaled to 4-10 cm, in any
+colour, annotated under one extra class, ``other`` (GENERIC_CLASS, appended after the cell's
+classes). Test frames hold none, so the seen-class metrics measure the cell's own objects and the
+held-out ones stay the only unseen shapes there.
+
 The few PyBullet calls this needs beyond World's API (a pose with roll, a tint, a jittered
 view with its own light) sit in :class:`CellStage`, through the world's client id.
 
@@ -31,6 +38,7 @@ the camera mast against the belt frame; annotations unchanged).
 
 from __future__ import annotations
 
+import functools
 import math
 import shutil
 import sys
@@ -57,6 +65,46 @@ HELDOUT_IDENTITIES: dict[str, ObjectClass] = {
     # pybullet_data's teddy (convex hulls); 0.6-0.8 scale: 7-9 cm long, 4-6 cm tall.
     "teddy": ObjectClass("teddy", "mesh", (0.6,), (0.8,), (0.1, 0.2), None, None, urdf="teddy_vhacd.urdf"),
 }
+GENERIC_CLASS = "other"  # the model's class for any object that is none of the cell's
+BLOB_COUNT = 1000  # pybullet_data/random_urdfs/000 .. 999
+BLOB_URDF_SCALE = 0.015  # the mesh scale inside every random_urdfs URDF
+
+
+def blob_urdf(index: int) -> str:
+    return f"random_urdfs/{index:03d}/{index:03d}.urdf"
+
+
+@functools.cache
+def blob_extent(index: int) -> tuple[np.ndarray, np.ndarray]:
+    """A blob's vertex bounds (3,), (3,) [m] at global scale 1, read from its OBJ (no simulator)."""
+    from app.kinematics.robots import pybullet_data_path
+
+    path = pybullet_data_path() / f"random_urdfs/{index:03d}/{index:03d}.obj"
+    vertices = [line.split()[1:4] for line in path.read_text().splitlines() if line.startswith("v ")]
+    v = np.asarray(vertices, dtype=float) * BLOB_URDF_SCALE
+    return v.min(axis=0), v.max(axis=0)
+
+
+@functools.lru_cache(maxsize=1)
+def usable_blobs() -> tuple[int, ...]:
+    """The blobs with finite vertices and a largest side of at least 2 cm (two of the 1,000 fail:
+    168 holds NaN vertices, 824 is 8 mm across)."""
+    usable = []
+    for index in range(BLOB_COUNT):
+        lo, hi = blob_extent(index)
+        if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.max(hi - lo) >= 0.02:
+            usable.append(index)
+    return tuple(usable)
+
+
+def blob_class(index: int, extent_m: tuple[float, float] = (0.04, 0.10)) -> ObjectClass:
+    """Blob ``index`` as a mesh class whose scale range gives a largest side of ``extent_m``."""
+    lo, hi = blob_extent(index)
+    side = float(np.max(hi - lo))
+    return ObjectClass(f"blob{index:03d}", "mesh", (extent_m[0] / side,), (extent_m[1] / side,), (0.05, 0.2), None,
+                       None, urdf=blob_urdf(index))
+
+
 # Flat or thin clutter, lower than any object, in any colour (class colours included): background.
 DISTRACTORS: dict[str, ObjectClass] = {
     "tile": ObjectClass("tile", "box", (0.02, 0.02, 0.002), (0.06, 0.06, 0.004), (0.01, 0.05),
@@ -71,7 +119,8 @@ class Randomisation:
     """What varies from frame to frame (ranges are uniform unless said otherwise).
 
     Objects: ``objects`` per frame (cell classes; in test frames ``heldout_objects`` of them are
-    held-out identities), each placed touching an earlier one with ``touching_probability``
+    held-out identities) plus, in train and val frames, ``generic_objects`` random blobs (class
+    "other", any colour), each placed touching an earlier one with ``touching_probability``
     (gap ``touching_gap_m``), else anywhere free in the zone; cylinders lie on their side with
     ``lying_probability``; colours come from the class' range, except with
     ``beyond_colour_probability`` (primitives: any colour; meshes: a tint over their texture);
@@ -89,6 +138,7 @@ class Randomisation:
 
     objects: tuple[int, int] = (0, 10)
     heldout_objects: tuple[int, int] = (1, 3)
+    generic_objects: tuple[int, int] = (0, 3)
     touching_probability: float = 0.35
     touching_gap_m: tuple[float, float] = (0.0, 0.003)
     lying_probability: float = 0.25
@@ -131,6 +181,12 @@ class DatasetConfig:
     progress: bool = True
     overwrite: bool = False
     mesh_loads_per_world: int = MESH_LOADS_PER_WORLD
+    generic: bool = True  # random blobs of class "other" in train and val frames
+
+    @property
+    def model_classes(self) -> tuple[str, ...]:
+        """The classes written to dataset.json: the cell's, then "other" when generic objects are drawn."""
+        return (*self.classes, GENERIC_CLASS) if self.generic else tuple(self.classes)
 
     def __post_init__(self):
         limit = self.randomisation.objects[1] + len(HELDOUT_IDENTITIES) + len(OBJECT_CLASSES)
@@ -146,7 +202,7 @@ class DatasetConfig:
             raise ValueError(f"width/height: got {self.width_px!r} x {self.height_px!r}; give both or neither")
         for name in self.classes:
             object_class(name)
-        clash = set(self.classes) & (set(HELDOUT_IDENTITIES) | set(DISTRACTORS))
+        clash = set(self.classes) & (set(HELDOUT_IDENTITIES) | set(DISTRACTORS) | {GENERIC_CLASS})
         if clash:
             raise ValueError(f"classes: {sorted(clash)} are held-out identities or distractors here; choose among "
                              f"{[c for c in OBJECT_CLASSES if c not in HELDOUT_IDENTITIES]}")
@@ -167,9 +223,10 @@ class DatasetConfig:
 
 @dataclass(frozen=True)
 class Item:
-    """One body to place. kind: "object" (a cell class), "heldout" or "distractor"; name: the
-    class or identity; size: as ObjectClass says; rgb: colour (None: a mesh's own) and
-    ``tint``: whether to apply it to a mesh; xy (2,) [m]; yaw [rad]; lying: on its side (cylinders)."""
+    """One body to place. kind: "object" (a cell class), "heldout", "generic" (a blob, class
+    "other") or "distractor"; name: the class or identity (blobs: "blob017"); size: as ObjectClass
+    says; rgb: colour (None: a mesh's own) and ``tint``: whether to apply it to a mesh; xy (2,) [m];
+    yaw [rad]; lying: on its side (cylinders)."""
 
     kind: str
     name: str
@@ -207,6 +264,17 @@ def frame_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
+def identity(kind: str, name: str) -> ObjectClass:
+    """The ObjectClass behind an Item's kind and name."""
+    if kind == "object":
+        return object_class(name)
+    if kind == "heldout":
+        return HELDOUT_IDENTITIES[name]
+    if kind == "generic":
+        return blob_class(int(name[4:]))
+    return DISTRACTORS[name]
+
+
 def footprint(cls: ObjectClass, size, lying: bool, mesh_bounds: dict[str, tuple[np.ndarray, np.ndarray]]):
     """The local footprint polygon of an object of ``cls`` and ``size`` (see pipelines.placement)."""
     if cls.shape == "box":
@@ -217,7 +285,10 @@ def footprint(cls: ObjectClass, size, lying: bool, mesh_bounds: dict[str, tuple[
     if cls.shape == "cylinder":
         r, h = size
         return rectangle_footprint((-r, -h / 2), (r, h / 2)) if lying else circle_footprint(r)
-    lo, hi = mesh_bounds[cls.name]
+    if cls.name in mesh_bounds:
+        lo, hi = mesh_bounds[cls.name]
+    else:  # a blob: its vertex bounds
+        lo, hi = (v[:2] for v in blob_extent(int(cls.name[4:])))
     return rectangle_footprint(size[0] * lo, size[0] * hi)
 
 
@@ -246,24 +317,36 @@ def _colour(cls: ObjectClass, rng: np.random.Generator, beyond: bool) -> tuple[t
 
 
 def draw_scene(rng: np.random.Generator, index: int, split: str, classes: tuple[str, ...], zone: PickZone,
-               T_base_cam: np.ndarray, mesh_bounds: dict, r: Randomisation = Randomisation()) -> Scene:
-    """Draw frame ``index`` of ``split``: objects (held-out ones only in "test"), distractors, arm,
-    camera, light. Objects that find no free spot are left out (the zone is bounded)."""
+               T_base_cam: np.ndarray, mesh_bounds: dict, r: Randomisation = Randomisation(),
+               generic: bool = False) -> Scene:
+    """Draw frame ``index`` of ``split``: objects (held-out ones only in "test", generic blobs with
+    ``generic`` only in train and val), distractors, arm, camera, light. Objects that find no free
+    spot are left out (the zone is bounded)."""
     count = int(rng.integers(r.objects[0], r.objects[1] + 1))
     kinds = ["object"] * count
     if split == "test":
         held = min(count if count else 1, int(rng.integers(r.heldout_objects[0], r.heldout_objects[1] + 1)))
         kinds = ["heldout"] * held + ["object"] * max(count - held, 0)
         rng.shuffle(kinds)
+    elif generic:
+        kinds += ["generic"] * int(rng.integers(r.generic_objects[0], r.generic_objects[1] + 1))
+        rng.shuffle(kinds)
     layout = Layout(zone, margin_m=0.004)
     items: list[Item] = []
     for kind in kinds:
-        pool = classes if kind == "object" else tuple(HELDOUT_IDENTITIES)
-        name = pool[int(rng.integers(len(pool)))]
-        cls = object_class(name) if kind == "object" else HELDOUT_IDENTITIES[name]
+        if kind == "generic":
+            pool = usable_blobs()
+            name = f"blob{pool[int(rng.integers(len(pool)))]:03d}"
+        else:
+            pool = classes if kind == "object" else tuple(HELDOUT_IDENTITIES)
+            name = pool[int(rng.integers(len(pool)))]
+        cls = identity(kind, name)
         size = tuple(float(v) for v in rng.uniform(cls.size_low, cls.size_high))
         lying = cls.shape == "cylinder" and rng.uniform() < r.lying_probability
-        beyond = rng.uniform() < (r.beyond_colour_probability if kind == "object" else r.heldout_tint_probability)
+        if kind == "generic":  # blobs always take a random colour
+            beyond = True
+        else:
+            beyond = rng.uniform() < (r.beyond_colour_probability if kind == "object" else r.heldout_tint_probability)
         rgb, tint = _colour(cls, rng, beyond)
         yaw = float(rng.uniform(-np.pi, np.pi))
         local = footprint(cls, size, lying, mesh_bounds)
@@ -420,12 +503,11 @@ class CellStage:
         """Create the scene's bodies (item order) and pose the arm; returns the body ids."""
         bodies = []
         for item in scene.items:
-            cls = (object_class(item.name) if item.kind == "object" else
-                   HELDOUT_IDENTITIES[item.name] if item.kind == "heldout" else DISTRACTORS[item.name])
+            cls = identity(item.kind, item.name)
             rgb = item.rgb if cls.shape != "mesh" else None
             body = create_body(self.world.sim, cls, item.size, cls.mass_kg[0], rgb, item.xy, self.belt_top_m,
                                item.yaw_rad)
-            self.mesh_loads += cls.shape == "mesh"
+            self.mesh_loads += cls.shape == "mesh" and item.kind != "generic"  # blobs carry no texture
             if item.lying:  # on its side: axis horizontal, along the yawed local y
                 quat = self.p.getQuaternionFromEuler([math.pi / 2, 0.0, item.yaw_rad])
                 centre = [item.xy[0], item.xy[1], self.belt_top_m + item.size[0]]
@@ -490,10 +572,11 @@ class CellStage:
 
 
 def render_frame(stage: CellStage, seed: int, index: int, split: str, classes: tuple[str, ...],
-                 randomisation: Randomisation = Randomisation()) -> RenderedFrame:
-    """Frame ``index`` of a dataset with ``seed`` (its split decides whether held-out objects appear)."""
+                 randomisation: Randomisation = Randomisation(), generic: bool = False) -> RenderedFrame:
+    """Frame ``index`` of a dataset with ``seed`` (its split decides whether held-out or generic objects appear)."""
     rng = frame_rng(seed, index)
-    scene = draw_scene(rng, index, split, classes, stage.zone, stage.T_base_cam, stage.mesh_bounds, randomisation)
+    scene = draw_scene(rng, index, split, classes, stage.zone, stage.T_base_cam, stage.mesh_bounds, randomisation,
+                       generic)
     return stage.frame(scene, rng)
 
 
@@ -524,8 +607,8 @@ def generate_dataset(config: DatasetConfig) -> dict:
     sizes = config.split_sizes()
     bounds = np.cumsum([sizes[s] for s in SPLITS])
     heldout_names = tuple(HELDOUT_IDENTITIES)
-    writers = {s: SplitWriter(out, s, config.classes, heldout_names) for s in SPLITS}
-    counts = {s: {"frames": 0, "objects": 0, "heldout": 0, "dropped_small": 0} for s in SPLITS}
+    writers = {s: SplitWriter(out, s, config.model_classes, heldout_names) for s in SPLITS}
+    counts = {s: {"frames": 0, "objects": 0, "heldout": 0, "generic": 0, "dropped_small": 0} for s in SPLITS}
     cell = CellConfig(camera=config.camera(), classes=config.classes)
     render_s = 0.0
     worlds = 0
@@ -543,10 +626,11 @@ def generate_dataset(config: DatasetConfig) -> dict:
                 stage.render(stage.T_base_cam, (0.0, 0.0, 1.0))  # the renderer's one-off set-up
                 worlds += 1
             split = SPLITS[int(np.searchsorted(bounds, k, side="right"))]
-            frame = render_frame(stage, config.seed, k, split, config.classes, config.randomisation)
+            frame = render_frame(stage, config.seed, k, split, config.classes, config.randomisation, config.generic)
             render_s += frame.render_s
             keep = frame.annotated()
-            image_id = writers[split].add(frame.rgb, [i.mask for i in keep], [i.name for i in keep],
+            image_id = writers[split].add(frame.rgb, [i.mask for i in keep],
+                                          [GENERIC_CLASS if i.kind == "generic" else i.name for i in keep],
                                           [i.kind == "heldout" for i in keep])
             writers[split].images[image_id].update({
                 "frame": k, "T_base_cam": np.round(frame.scene.T_base_cam, 9).tolist(),
@@ -556,6 +640,7 @@ def generate_dataset(config: DatasetConfig) -> dict:
             c["frames"] += 1
             c["objects"] += len(keep)
             c["heldout"] += sum(i.kind == "heldout" for i in keep)
+            c["generic"] += sum(i.kind == "generic" for i in keep)
             c["dropped_small"] += sum(i.kind != "distractor" and 0 < i.area_px < MIN_VISIBLE_PX
                                       for i in frame.instances)
         wall_s = time.perf_counter() - start
@@ -567,7 +652,7 @@ def generate_dataset(config: DatasetConfig) -> dict:
         writer.close()
     cam = cell.camera
     write_dataset_json(
-        out, config.classes, sizes, heldout_names, generator="pipelines.dataset (graspdemo dataset)",
+        out, config.model_classes, sizes, heldout_names, generator="pipelines.dataset (graspdemo dataset)",
         seed=config.seed, image_size_hw=[cam.height_px, cam.width_px], min_visible_px=MIN_VISIBLE_PX,
         camera={"width_px": cam.width_px, "height_px": cam.height_px, "fovy_deg": cam.fovy_deg,
                 "near_m": cam.near_m, "far_m": cam.far_m, "renderer": renderer, "K": np.round(K, 9).tolist(),
@@ -578,6 +663,9 @@ def generate_dataset(config: DatasetConfig) -> dict:
             "heldout_rule": "mug, lego and teddy meshes appear only in the test split (flagged heldout)",
             "distractors": {n: _describe(c) for n, c in DISTRACTORS.items()},
             "distractor_rule": "never annotated (background)",
+            **({"generic": {"class": GENERIC_CLASS, "urdf": "pybullet_data/random_urdfs/000..999",
+                            "largest_side_m": [0.04, 0.10], "colour": "uniform 0.03..1 per channel"},
+                "generic_rule": "train and val frames only, annotated as class 'other'"} if config.generic else {}),
         },
         randomisation=config.randomisation.as_json(), counts=counts)
     return {"out": str(out), "images": config.images, "splits": sizes, "counts": counts, "renderer": renderer,

@@ -11,12 +11,16 @@ from app.sim.world import World
 from detectors.coco_format import decode_mask, read_dataset_json, read_split
 from pipelines.dataset import (
     DISTRACTORS,
+    GENERIC_CLASS,
     HELDOUT_IDENTITIES,
     MIN_VISIBLE_PX,
     CellStage,
     DatasetConfig,
+    blob_class,
+    blob_extent,
     generate_dataset,
     render_frame,
+    usable_blobs,
 )
 from pipelines.placement import Layout, PickZone, circle_footprint, overlap, posed, rectangle_footprint
 
@@ -66,20 +70,22 @@ def test_world_restarts_change_no_annotation(dataset, tmp_path):
 def test_masks_are_the_segmentation_buffers_visible_pixels(dataset):
     root, _ = dataset
     classes = tuple(read_dataset_json(root)["classes"])
+    assert classes == (*CellConfig().classes, GENERIC_CLASS)
+    classes = classes[:-1]  # the cell's; "other" is what generic blobs are written as
     with World(CellConfig(), rng=np.random.default_rng(0)) as world:
         stage = CellStage(world)
         for split in ("train", "test"):
             coco = read_split(root, split)
             names = {c["id"]: c["name"] for c in coco["categories"]}
             for image in coco["images"]:
-                frame = render_frame(stage, SEED, image["frame"], split, classes)
+                frame = render_frame(stage, SEED, image["frame"], split, classes, generic=True)
                 anns = [a for a in coco["annotations"] if a["image_id"] == image["id"]]
                 kept = frame.annotated()
                 assert len(anns) == len(kept)
                 for ann, inst in zip(anns, kept):
                     mask = decode_mask(ann["segmentation"])
                     assert np.array_equal(mask, frame.segmentation == inst.body)
-                    assert names[ann["category_id"]] == inst.name
+                    assert names[ann["category_id"]] == (GENERIC_CLASS if inst.kind == "generic" else inst.name)
                     assert ann["area"] == int(mask.sum()) >= MIN_VISIBLE_PX
                     assert ann.get("heldout", False) == (inst.kind == "heldout")
                 assert all(i.name in DISTRACTORS for i in frame.instances if i.kind == "distractor")
@@ -90,7 +96,7 @@ def test_heldout_identities_only_in_test(dataset):
     root, summary = dataset
     info = read_dataset_json(root)
     assert tuple(info["heldout_classes"]) == tuple(HELDOUT_IDENTITIES)
-    assert tuple(info["classes"]) == CellConfig().classes
+    assert tuple(info["classes"]) == (*CellConfig().classes, GENERIC_CLASS)
     for split in ("train", "val"):
         coco = read_split(root, split)
         assert not any(a.get("heldout") for a in coco["annotations"])
@@ -165,3 +171,23 @@ def test_free_placement_keeps_the_margin(rng):
     for i in range(len(polys)):
         for j in range(i):
             assert not overlap(polys[i], polys[j], margin_m=0.029)
+
+
+def test_generic_blobs_only_in_train_and_val_as_other(dataset):
+    root, summary = dataset
+    assert summary["counts"]["test"]["generic"] == 0
+    assert summary["counts"]["train"]["generic"] > 0
+    coco = read_split(root, "test")
+    other = next(c["id"] for c in coco["categories"] if c["name"] == GENERIC_CLASS)
+    assert not any(a["category_id"] == other for a in coco["annotations"])
+
+
+def test_usable_blobs_exclude_broken_meshes():
+    blobs = usable_blobs()
+    assert 168 not in blobs and 824 not in blobs  # NaN vertices; 8 mm across
+    assert len(blobs) > 900
+    for index in blobs[:20]:
+        lo, hi = blob_extent(index)
+        side = float(np.max(hi - lo))
+        cls = blob_class(index)
+        assert cls.size_low[0] * side == pytest.approx(0.04) and cls.size_high[0] * side == pytest.approx(0.10)

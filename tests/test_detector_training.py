@@ -124,3 +124,30 @@ def test_non_finite_loss_stops_the_run_loudly():
     with pytest.raises(NonFiniteLossError, match=r"epoch 3, iteration 0.*loss_b"):
         train_one_epoch(model, opt, sched, loader, torch.device("cpu"), epoch=3, progress=False)
     assert float(model.w.detach()) == 1.0  # no step was taken on it
+
+
+def test_init_from_weights_copies_tensors_and_grows_appended_classes(runs):
+    from detectors.model import build_from_config
+    from detectors.train import init_from_weights
+    from detectors.weights_file import load_weights
+
+    weights = runs["tmp"] / "b.safetensors"
+    config, classes, state = load_weights(weights)
+    same = build_from_config(config)
+    with torch.no_grad():
+        info = init_from_weights(same, classes, weights)
+    assert info["grown_tensors"] == [] and len(info["sha256"]) == 64
+    assert all(torch.equal(v, state[k]) for k, v in same.state_dict().items())
+
+    grown_config = type(config).from_dict({**config.to_dict(), "num_classes": config.num_classes + 1})
+    grown = build_from_config(grown_config)
+    with torch.no_grad():
+        info = init_from_weights(grown, (*classes, "other"), weights)
+    assert "roi_heads.box_predictor.cls_score.weight" in info["grown_tensors"]
+    new = grown.state_dict()
+    for name, old in state.items():
+        assert torch.equal(new[name][:old.shape[0]] if old.dim() else new[name], old)
+    assert new["roi_heads.box_predictor.cls_score.weight"].shape[0] == config.num_classes + 1
+
+    with pytest.raises(ValueError, match="must start with them"):
+        init_from_weights(build_from_config(grown_config), ("other", *classes), weights)

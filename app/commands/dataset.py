@@ -23,6 +23,8 @@ def register(sub) -> None:
     d.add_argument("--width", type=int, metavar="W", help="frame width [px] (default: the cell camera's)")
     d.add_argument("--height", type=int, metavar="H", help="frame height [px] (default: the cell camera's)")
     d.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto", help="(default %(default)s)")
+    d.add_argument("--no-generic", action="store_true",
+                   help="no random-blob objects of class 'other' in train and val frames (default: 0-3 a frame)")
     d.add_argument("--overwrite", action="store_true", help="replace a dataset already in DIR")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -55,7 +57,7 @@ def run_dataset(args) -> int:
 
     config = DatasetConfig(images=args.images, out=Path(args.out), seed=args.seed, width_px=args.width,
                            height_px=args.height, renderer=args.renderer, progress=not (args.no_progress or args.json),
-                           overwrite=args.overwrite)
+                           overwrite=args.overwrite, generic=not args.no_generic)
     s = generate_dataset(config)
     if args.json:
         print(json.dumps(s))
@@ -63,7 +65,7 @@ def run_dataset(args) -> int:
     print(f"wrote {s['out']}: {s['images']} frames {s['image_size_hw'][1]}x{s['image_size_hw'][0]} "
           f"({', '.join(f'{k} {v}' for k, v in s['splits'].items())}), renderer {s['renderer']}, seed {s['seed']}")
     for split, c in s["counts"].items():
-        print(f"  {split:5s} {c['objects']:>6} instances ({c['heldout']} held-out), "
+        print(f"  {split:5s} {c['objects']:>6} instances ({c['heldout']} held-out, {c['generic']} generic), "
               f"{c['dropped_small']} below the visible-pixel minimum left out")
     print(f"{s['frames_per_s']:.2f} frames/s overall ({s['render_frames_per_s']:.2f} frames/s rendering alone), "
           f"{s['wall_s']:.0f} s")

@@ -29,6 +29,8 @@ def register(sub) -> None:
     t.add_argument("--weight-decay", type=float, default=1e-4, help="(default %(default)s)")
     t.add_argument("--warmup-iters", type=int, default=300, help="linear warm-up steps (default %(default)s)")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint dir's last.pt")
+    t.add_argument("--init", metavar="FILE",
+                   help="start from these weights instead of random init (fine-tuning; classes may be appended)")
     t.add_argument("--checkpoint-dir", metavar="DIR",
                    help="where last.pt goes (default out/checkpoints/<out stem>-seed<seed>)")
     t.add_argument("--seed", type=int, default=0, help="(default %(default)s)")
@@ -76,6 +78,7 @@ def run_train(args) -> int:
         device=args.device, max_minutes=args.max_minutes, resume=args.resume,
         checkpoint_dir=None if args.checkpoint_dir is None else Path(args.checkpoint_dir), workers=args.workers,
         eval_every=args.eval_every, progress=not args.no_progress, model=model,
+        init=None if args.init is None else Path(args.init),
     )
     card = train(cfg)
     test = card["metrics"].get("test") or card["metrics"].get("val") or {}
