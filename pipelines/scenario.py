@@ -7,9 +7,9 @@ raise ValueError naming the key (``belt.speed_mps``), the value and the valid ch
     name, description, detector ("oracle" | "maskrcnn"), time_limit_s (simulated)
     [robot]        model, speed_fraction
     [camera]       eye_m, target_m, fovy_deg, width_px, height_px, depth_noise_m_at_1m, rgb_noise_std, renderer
-    [belt]         speed_mps, stop_at_pick_zone, pick_offset_m
+    [belt]         speed_mps, stop_at_pick_zone, pick_offset_m, centre_xy_m, top_height_m
     [objects]      count, classes, spacing_m, lateral_jitter_m
-    [bins]         classes (one bin each, in angle order), angles_deg, radius_m
+    [bins]         classes (one bin each, in angle order), angles_deg, radius_m, height_m
     [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
     [grasp]        approach_height_m, lift_height_m, descend_speed_mps, force_n, retries, fingertip_clearance_m
     [video]        every_steps, width_px, height_px
@@ -30,12 +30,12 @@ from pathlib import Path
 
 from app.calibration import METHODS
 from app.paths import REPO_ROOT
-from app.sim.config import RENDERERS, CameraConfig
+from app.sim.config import RENDERERS, ROBOT_MODELS, BeltConfig, BinLayout, CameraConfig
 from app.sim.objects import OBJECT_CLASSES
 
 SCENARIO_DIR = REPO_ROOT / "scenarios"
 DETECTORS = ("oracle", "maskrcnn")
-ROBOTS = ("irb4600", "kuka_iiwa", "franka_panda")
+ROBOTS = ROBOT_MODELS  # what app/sim builds: irb4600, kuka_iiwa
 CALIBRATION_MODES = ("sim", "file")
 
 
@@ -58,8 +58,9 @@ def _range(key: str, value, lo=None, hi=None, lo_open=False) -> None:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """model: "irb4600" (the paper's arm) or a 7-DOF arm from pybullet_data ("kuka_iiwa",
-    "franka_panda"); speed_fraction: share of each axis' speed limit joint moves use, (0, 1]."""
+    """model: "irb4600" (the paper's arm) or "kuka_iiwa" (pybullet_data's 7-DOF LBR iiwa on a
+    pedestal, with the same gripper); speed_fraction: share of each axis' speed limit joint moves
+    use, (0, 1]."""
 
     model: str = "irb4600"
     speed_fraction: float = 1.0
@@ -96,15 +97,21 @@ class CameraSpec:
 class BeltSpec:
     """speed_mps: belt speed; stop_at_pick_zone: a light barrier stops the belt when an object
     reaches the pick zone (restarted once the object is lifted); pick_offset_m: the pick zone's
-    distance downstream of the belt centre [m]."""
+    distance downstream of the belt centre [m]; centre_xy_m: the belt's centre on the floor plan,
+    base frame [m] (it runs along +y); top_height_m: its carrying surface above the floor [m]."""
 
     speed_mps: float = 0.2
     stop_at_pick_zone: bool = True
     pick_offset_m: float = 0.0
+    centre_xy_m: tuple[float, float] = BeltConfig.centre_xy_m
+    top_height_m: float = BeltConfig.top_height_m
 
     def check(self, p: str) -> None:
         _range(f"{p}.speed_mps", self.speed_mps, 0.0, 1.0, lo_open=True)
         _range(f"{p}.pick_offset_m", self.pick_offset_m, -0.5, 0.5)
+        for v in self.centre_xy_m:
+            _range(f"{p}.centre_xy_m", v, -3.0, 3.0)
+        _range(f"{p}.top_height_m", self.top_height_m, 0.2, 1.5)
 
 
 @dataclass(frozen=True)
@@ -130,11 +137,12 @@ class ObjectsSpec:
 @dataclass(frozen=True)
 class BinsSpec:
     """One bin per class (bin i collects classes[i]) on an arc of ``radius_m`` around joint 1 at
-    ``angles_deg``. Empty classes: the objects' classes, in their order."""
+    ``angles_deg``, ``height_m`` tall [m]. Empty classes: the objects' classes, in their order."""
 
     classes: tuple[str, ...] = ()
     angles_deg: tuple[float, ...] = (125.0, 235.0, 160.0, 200.0, 270.0, 90.0)
     radius_m: float = 1.45
+    height_m: float = BinLayout.size_m[2]
 
     def check(self, p: str) -> None:
         for name in self.classes:
@@ -143,7 +151,8 @@ class BinsSpec:
             _fail(f"{p}.classes", list(self.classes), "distinct class names")
         for a in self.angles_deg:
             _range(f"{p}.angles_deg", a, -360.0, 360.0)
-        _range(f"{p}.radius_m", self.radius_m, 0.8, 2.2)
+        _range(f"{p}.radius_m", self.radius_m, 0.4, 2.2)
+        _range(f"{p}.height_m", self.height_m, 0.05, 1.0)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,10 @@ compared with the simulator's true camera pose. The same estimate fed the exact 
 (the simulator's, mapped into the true camera frame) shows what is left without the vision step.
 
 Pose choice uses the camera's nominal placement (the cell drawing, CameraConfig), never the
-rendered truth; a pose whose sphere is not seen in full is skipped.
+rendered truth; a pose whose sphere is not seen in full is skipped. The cell is the default one
+(the IRB 4600) unless ``SimCalibrationConfig.cell`` gives another (an episode passes its own: robot,
+belt, bins); the sphere centres are drawn in the robot's box above the belt's pick point
+(``RobotProfile.calibration_region_m``).
 """
 
 from __future__ import annotations
@@ -32,9 +35,6 @@ from app.sim.config import CameraConfig, CellConfig, SphereToolConfig
 from app.sim.sphere_fit import detect_sphere, hue_band_for
 from app.sim.world import World
 
-# Where the sphere centre may go [m], base frame: above the belt's pick zone, below the camera.
-REGION_LOW_M = (0.65, -0.45, 0.95)
-REGION_HIGH_M = (1.45, 0.45, 1.65)
 CANDIDATES = 600
 TILT_DEG = 25.0  # the flange's z axis points at the camera within this angle
 MIN_CLEARANCE_M = 0.05  # arm to belt, bins and floor at every chosen pose
@@ -55,7 +55,9 @@ TARGETS = {  # the issue's acceptance targets: (poses, depth noise [mm at 1 m]) 
 @dataclass(frozen=True)
 class SimCalibrationConfig:
     """poses: N >= 4; depth_noise_mm: depth sigma at 1 m (grows as z^2); method: an estimator of
-    app.calibration; seed: the cell's generator (pose choice, noise) and RANSAC's."""
+    app.calibration; seed: the cell's generator (pose choice, noise) and RANSAC's; cell: the cell
+    to calibrate in (robot, belt, bins; its camera and sphere tool are replaced by ``camera``,
+    ``renderer`` and ``sphere``), None: the default cell."""
 
     poses: int = 4
     depth_noise_mm: float = 0.0
@@ -66,6 +68,7 @@ class SimCalibrationConfig:
     renderer: str = "auto"
     sphere: SphereToolConfig = field(default_factory=SphereToolConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    cell: CellConfig | None = None
 
     def __post_init__(self):
         if not isinstance(self.poses, int) or self.poses < 4:
@@ -77,7 +80,7 @@ class SimCalibrationConfig:
 
 @dataclass(frozen=True)
 class PlannedPose:
-    """q (6,) [rad]; the planned sphere centre (3,) [m]; whether the arm goes there via home;
+    """q (n,) [rad]; the planned sphere centre (3,) [m]; whether the arm goes there via home;
     the smallest clearance [m] to the scenery on the joint path there."""
 
     q: np.ndarray
@@ -122,6 +125,15 @@ def _in_view(camera: CameraConfig, K: np.ndarray, T_base_cam: np.ndarray, centre
     return r_px <= u <= camera.width_px - 1 - r_px and r_px <= v <= camera.height_px - 1 - r_px
 
 
+def sphere_region(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) corners [m], base frame, of the box the sphere centres are drawn in: the robot's
+    box (RobotProfile.calibration_region_m) placed on the belt's pick point (the camera's target
+    in a cell without a belt). For the IRB 4600's default cell: (0.65, -0.45, 0.95) to (1.45, 0.45, 1.65)."""
+    anchor = world.conveyor.pick_point if world.conveyor is not None else np.asarray(world.config.camera.target_m)
+    low, high = world.config.robot.profile.calibration_region_m
+    return anchor + np.asarray(low), anchor + np.asarray(high)
+
+
 def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[PlannedPose]:
     """``count`` sphere poses: farthest-point order over random candidates, each reachable, clear of
     the scenery and in the nominal view; the fourth point maximises the tetrahedron's volume so the
@@ -131,7 +143,8 @@ def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[Plann
     T_base_cam = pinhole.look_at(cam.eye_m, cam.target_m, cam.up)
     K = world.camera.K
     flange_solver = ProductionSolver(world.flange_chain, tolerance=1e-10, rng=rng)
-    centres = rng.uniform(REGION_LOW_M, REGION_HIGH_M, size=(CANDIDATES, 3))
+    region_low, region_high = sphere_region(world)
+    centres = rng.uniform(region_low, region_high, size=(CANDIDATES, 3))
     eye = np.asarray(cam.eye_m, dtype=float)
     z_axes = np.array([_tilted(eye - c, np.radians(TILT_DEG), rng) for c in centres])
     rolls = rng.uniform(-np.pi, np.pi, size=CANDIDATES)
@@ -139,7 +152,7 @@ def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[Plann
     alive = np.array([_in_view(cam, K, T_base_cam, c, tool.radius_m) for c in centres])
     chosen: list[PlannedPose] = []
     seed_q = np.asarray(world.config.arm.home_q, dtype=float)
-    middle = 0.5 * (np.array(REGION_LOW_M) + np.array(REGION_HIGH_M))
+    middle = 0.5 * (region_low + region_high)
     for _ in range(MAX_PLAN_ATTEMPTS):
         if len(chosen) == count:
             break
@@ -162,7 +175,8 @@ def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[Plann
         chosen.append(PlannedPose(result.q, centres[k]))
     if len(chosen) < count:
         raise ValueError(f"calibration: found {len(chosen)} usable poses of {count} asked for; "
-                         "widen REGION_LOW_M/REGION_HIGH_M or ask for fewer")
+                         f"widen the {world.config.robot.model} calibration_region_m (app/sim/config.py) "
+                         "or ask for fewer")
     pts = np.array([p.centre_base_m for p in chosen])
     sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
     if sv[-1] < COPLANAR_RATIO * sv[0]:
@@ -223,7 +237,7 @@ def _with_spares(world: World, poses: list, config, rows: list):
 def calibrate_in_sim(config: SimCalibrationConfig) -> tuple[dict, list, PairSet, object]:
     """Run the whole procedure; returns (report dict, frames, pairs, Calibration)."""
     camera = replace(config.camera, depth_noise_m_at_1m=config.depth_noise_mm / 1000.0, renderer=config.renderer)
-    cell = CellConfig(camera=camera, sphere_tool=config.sphere)
+    cell = replace(config.cell or CellConfig(), camera=camera, sphere_tool=config.sphere)
     rng = np.random.default_rng(config.seed)
     with World(cell, rng=rng) as world:
         poses = plan_poses(world, config.poses, rng)

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from pipelines.episode import UnsupportedRobot, run_episode
+from pipelines.episode import run_episode
 from pipelines.scenario import Scenario, from_dict, load_scenario, shipped_scenarios
 
 REQUIRED = {"default", "mixed-classes", "dense", "fast-belt", "noisy-depth", "moved-camera", "iiwa-7dof"}
@@ -30,7 +30,12 @@ def test_every_shipped_scenario_loads(name):
     ({"objects": {"count": 2.5}}, r"objects\.count: got 2\.5; expected integer"),
     ({"objects": {"classes": ["box", "teapot"]}}, r"objects\.classes: got 'teapot'; expected one of box, cylinder"),
     ({"detector": "yolo"}, r"detector: got 'yolo'; expected one of oracle, maskrcnn"),
-    ({"robot": {"model": "ur5"}}, r"robot\.model: got 'ur5'; expected one of irb4600, kuka_iiwa, franka_panda"),
+    ({"robot": {"model": "ur5"}}, r"robot\.model: got 'ur5'; expected one of irb4600, kuka_iiwa$"),
+    ({"belt": {"centre_xy_m": [0.6]}}, r"belt\.centre_xy_m: got \[0\.6\]; expected a list of 2 numbers"),
+    ({"belt": {"top_height_m": 3.0}}, r"belt\.top_height_m: got 3\.0; expected a number in \[0\.2, 1\.5\]"),
+    ({"bins": {"height_m": 0.0}}, r"bins\.height_m: got 0\.0; expected a number in \[0\.05, 1\.0\]"),
+    ({"bins": {"heigth_m": 0.3}},
+     r"bins\.heigth_m: unknown key; valid keys in \[bins\]: classes, angles_deg, radius_m, height_m"),
     ({"camera": {"eye_m": [1.0, 2.0]}}, r"camera\.eye_m: got \[1\.0, 2\.0\]; expected a list of 3 numbers"),
     ({"belt": {"stop_at_pick_zone": 1}}, r"belt\.stop_at_pick_zone: got 1; expected boolean"),
     ({"calibration": {"mode": "file"}}, r"calibration\.file: got ''; expected a calibration file path"),
@@ -63,10 +68,6 @@ def test_replace_merges_a_section_and_revalidates():
 @pytest.mark.parametrize("name", shipped_scenarios())
 def test_shipped_scenario_meets_its_success_criterion(name, tmp_path):
     scenario = load_scenario(name).replace(objects={"count": SHORT_OBJECTS}, detector="oracle")
-    if scenario.robot.model != "irb4600":
-        with pytest.raises(UnsupportedRobot, match="robot.model: got .* needs app/sim support"):
-            run_episode(scenario, seed=0, out_dir=tmp_path, video=False)
-        pytest.xfail(f"{name}: the simulated cell builds only the IRB 4600 (app/sim)")
     metrics = run_episode(scenario, seed=0, out_dir=tmp_path, video=False)
     assert metrics["objects"] == SHORT_OBJECTS
     assert metrics["success"]["met"], {k: metrics[k] for k in ("outcomes", "placed_correct_rate", "mean_cycle_s_sim")}

@@ -139,18 +139,25 @@ def build_urdf(table: DHTable, gripper: GripperSpec = GRIPPER) -> str:
         parent = link
     last = table.joints[-1]
     flange_T = dh_matrix(0.0, last.d, last.a, last.alpha)
-    out.append('<link name="flange">'
-               '<visual><origin xyz="0 0 -0.01" rpy="0 0 0"/><geometry><cylinder radius="0.07" length="0.02"/>'
-               '</geometry><material name="steel"/></visual>'
-               + _box_inertial(0.5, (0, 0, -0.01), (0.14, 0.14, 0.02)) + "</link>")
-    out.append(f'<joint name="flange_mount" type="fixed"><parent link="{parent}"/><child link="flange"/>'
-               f"{_origin(flange_T)}</joint>")
-    out.append(_gripper_xml(gripper))
+    out.append(flange_xml(parent, flange_T))
+    out.append(gripper_xml(gripper))
     out.append("</robot>\n")
     return "\n".join(out)
 
 
-def _gripper_xml(g: GripperSpec) -> str:
+def flange_xml(parent: str, T_parent_flange: np.ndarray) -> str:
+    """The ``flange`` link (a steel disc behind its face) fixed to ``parent`` at ``T_parent_flange``."""
+    return ('<link name="flange">'
+            '<visual><origin xyz="0 0 -0.01" rpy="0 0 0"/><geometry><cylinder radius="0.07" length="0.02"/>'
+            '</geometry><material name="steel"/></visual>'
+            + _box_inertial(0.5, (0, 0, -0.01), (0.14, 0.14, 0.02)) + "</link>\n"
+            f'<joint name="flange_mount" type="fixed"><parent link="{parent}"/><child link="flange"/>'
+            f"{_origin(T_parent_flange)}</joint>")
+
+
+def gripper_xml(g: GripperSpec = GRIPPER) -> str:
+    """The parallel-jaw gripper below the ``flange`` link: palm, fingers ``finger_left_joint`` /
+    ``finger_right_joint`` (prismatic, opening along +-y) and the ``tcp`` link ``tcp_depth`` along z."""
     px, py, pz = g.palm_size
     fx, fy, fz = g.finger_size
     contact = ('<contact><friction_anchor/><lateral_friction value="1.0"/><spinning_friction value="0.1"/>'

@@ -3,7 +3,8 @@
 Public surface::
 
     World(CellConfig, rng)         the cell, a context manager: arm, gripper, conveyor, bins, camera
-    CellConfig, BeltConfig, CameraConfig, BinLayout, ArmConfig, GripperConfig, SphereToolConfig
+    CellConfig, BeltConfig, CameraConfig, BinLayout, ArmConfig, GripperConfig, SphereToolConfig,
+    RobotConfig (model "irb4600" or "kuka_iiwa"), ROBOT_MODELS, robot_profile(model)
     CameraFrame                    rgb, depth_m, segmentation, K, T_base_cam (OpenCV axes)
     MoveResult, GripResult         what arm and gripper motions return; top_down_pose(point, yaw)
     OBJECT_CLASSES, SpawnSchedule, SpawnedObject
@@ -22,7 +23,8 @@ from app.sim.client import BulletClient
 _LAZY = {
     "Arm": "arm", "MoveResult": "arm", "top_down_pose": "arm", "CameraFrame": "camera", "RGBDCamera": "camera",
     "ArmConfig": "config", "BeltConfig": "config", "BinLayout": "config", "CameraConfig": "config",
-    "CellConfig": "config", "GripperConfig": "config", "SphereToolConfig": "config",
+    "CellConfig": "config", "GripperConfig": "config", "SphereToolConfig": "config", "RobotConfig": "config",
+    "ROBOT_MODELS": "config", "RobotProfile": "config", "robot_profile": "config",
     "Gripper": "gripper", "GripResult": "gripper", "OBJECT_CLASSES": "objects", "ObjectClass": "objects",
     "SpawnedObject": "objects", "SpawnEvent": "objects", "SpawnSchedule": "objects", "World": "world",
 }

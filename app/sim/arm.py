@@ -2,7 +2,7 @@
 lines through IK waypoints, and bounded settling.
 
 Every motion is a :class:`~app.sim.trajectory.JointPath` sampled at the physics time step: each
-step sets the six motors' position and velocity targets (force-limited by the URDF's efforts)
+step sets the n motors' position and velocity targets (force-limited by the URDF's efforts)
 and advances the world one step. Nothing waits on wall time; settling waits at most
 ``ArmConfig.max_settle_steps``. Failures (IK, a joint jump between waypoints, no settling) are
 results, not exceptions.
@@ -38,7 +38,7 @@ def top_down_pose(point_m, yaw_rad: float = 0.0) -> np.ndarray:
 @dataclass(frozen=True)
 class MoveResult:
     """How a move ended. ok: reached and settled; reason: why not ('' when ok); steps: physics
-    steps used (path and settling); q: measured joints at the end (6,) [rad]; position_error_m /
+    steps used (path and settling); q: measured joints at the end (n,) [rad]; position_error_m /
     angle_error_rad: measured TCP against the goal (NaN for joint moves given only q)."""
 
     ok: bool
@@ -50,9 +50,10 @@ class MoveResult:
 
 
 class Arm:
-    """The six axes of the IRB 4600.
+    """The n axes of the cell's arm (6 for the IRB 4600, 7 for the iiwa), in chain order.
 
-    chain: the base -> tcp kinematic chain (numpy FK and the production solver's model);
+    chain: the base -> tcp kinematic chain (numpy FK and the production solver's model; its
+    joint names pick the motors);
     step: advances the whole world one physics step (belt, spawns, sphere tool included).
     """
 
@@ -70,16 +71,17 @@ class Arm:
         info = [sim.p.getJointInfo(body, j, physicsClientId=sim.id) for j in self.joints]
         self.effort_limits = np.array([i[10] for i in info], dtype=float)
         self.solver = ProductionSolver(chain, tolerance=1e-10, rng=rng)
-        self.target = np.array(config.home_q, dtype=float)
+        self.dof = len(self.joints)
+        self.target = self.chain.check_q(config.home_q, name="ArmConfig.home_q")
 
     # -- state ----------------------------------------------------------------------------
     def q(self) -> np.ndarray:
-        """Measured joint positions (6,) [rad]."""
+        """Measured joint positions (n,) [rad]."""
         states = self.sim.p.getJointStates(self.body, self.joints, physicsClientId=self.sim.id)
         return np.array([s[0] for s in states])
 
     def qd(self) -> np.ndarray:
-        """Measured joint speeds (6,) [rad/s]."""
+        """Measured joint speeds (n,) [rad/s]."""
         states = self.sim.p.getJointStates(self.body, self.joints, physicsClientId=self.sim.id)
         return np.array([s[1] for s in states])
 
@@ -91,7 +93,7 @@ class Arm:
         """Teleport to ``q`` at rest and hold it there (initial states, not motion)."""
         q = self.check_limits(q)
         self.sim.set_joint_positions(self.body, self.joints, q)
-        self.command(q, np.zeros(6))
+        self.command(q, np.zeros(self.dof))
 
     def command(self, q_target, qd_target) -> None:
         """Position-control targets with velocity feed-forward, force-limited."""
@@ -100,7 +102,8 @@ class Arm:
         self.sim.p.setJointMotorControlArray(
             self.body, self.joints, self.sim.p.POSITION_CONTROL, targetPositions=list(self.target),
             targetVelocities=list(np.asarray(qd_target, dtype=float)), forces=list(self.effort_limits),
-            positionGains=[c.position_gain] * 6, velocityGains=[c.velocity_gain] * 6, physicsClientId=self.sim.id)
+            positionGains=[c.position_gain] * self.dof, velocityGains=[c.velocity_gain] * self.dof,
+            physicsClientId=self.sim.id)
 
     # -- motion ---------------------------------------------------------------------------
     def follow(self, path: JointPath, settle: bool = True) -> MoveResult:
@@ -120,7 +123,7 @@ class Arm:
         """Hold the current target until joints are within tolerance and at rest, at most
         ``max_settle_steps``; returns (settled, steps used)."""
         c = self.config
-        self.command(self.target, np.zeros(6))
+        self.command(self.target, np.zeros(self.dof))
         for k in range(c.max_settle_steps + 1):
             if (np.max(np.abs(self.q() - self.target)) <= c.settle_tolerance_rad
                     and np.max(np.abs(self.qd())) <= c.settle_speed_rad_s):
@@ -130,7 +133,7 @@ class Arm:
         return False, c.max_settle_steps
 
     def check_limits(self, q, name: str = "q") -> np.ndarray:
-        """``q`` as (6,) floats, or ValueError naming the first axis outside its joint limits."""
+        """``q`` as (n,) floats, or ValueError naming the first axis outside its joint limits."""
         q = self.chain.check_q(q, name=name)
         outside = np.nonzero((q < self.chain.lower - LIMIT_SLACK_RAD) | (q > self.chain.upper + LIMIT_SLACK_RAD))[0]
         if outside.size:
@@ -140,7 +143,7 @@ class Arm:
         return np.clip(q, self.chain.lower, self.chain.upper)
 
     def move_joints(self, q_goal, speed_fraction: float | None = None, settle: bool = True) -> MoveResult:
-        """Joint-space move to ``q_goal`` (6,) [rad], every axis within speed_fraction of its limit."""
+        """Joint-space move to ``q_goal`` (n,) [rad], every axis within speed_fraction of its limit."""
         q_goal = self.check_limits(q_goal, "q_goal")
         fraction = self.config.speed_fraction if speed_fraction is None else speed_fraction
         path = joint_move(self.target, q_goal, self.velocity_limits, self.sim.time_step_s, fraction)
@@ -156,7 +159,7 @@ class Arm:
         return self._with_errors(move, T_base_tcp)
 
     def plan_line(self, T_base_tcp_goal, start_q=None) -> tuple[np.ndarray | None, str]:
-        """Joint waypoints (M + 1, 6) along the straight line from the TCP pose at ``start_q``
+        """Joint waypoints (M + 1, n) along the straight line from the TCP pose at ``start_q``
         (default: the current target) to the goal, or (None, reason)."""
         c = self.config
         q = self.target.copy() if start_q is None else np.asarray(start_q, dtype=float)

@@ -1,17 +1,62 @@
 """The cell's configuration: frozen dataclasses, validated once, with errors naming field and value.
 
 Frames: the world frame is the robot base frame b (the URDF's base_link), z up, floor at z = 0.
-Joint 1 of the IRB 4600 stands at about (-0.513, -0.041, 0); the arm faces +x at q = 0.
+Joint 1 of the IRB 4600 stands at about (-0.513, -0.041, 0); the arm faces +x at q = 0. The
+KUKA LBR iiwa stands on a pedestal with joint 1 at the origin, also facing +x at q = 0.
 Lengths in [m], angles in [deg] where the name says so, speeds in [m/s], times in [s].
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 RENDERERS = ("auto", "egl", "tiny")
-JOINT1_XY_M = (-0.5130, -0.0411)  # joint 1's axis in the base frame (bT0 of the DH table)
+JOINT1_XY_M = (-0.5130, -0.0411)  # the IRB 4600's joint 1 axis in the base frame (bT0 of the DH table)
+
+
+def _offset(box, anchor) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A base-frame box (low, high) as offsets from ``anchor``: adding the anchor back gives the
+    box's corners exactly (the differences of these doubles are exact)."""
+    return tuple(tuple(float(a - b) for a, b in zip(corner, anchor)) for corner in box)
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """What the cell needs to know about an arm before building it.
+
+    dof: its joint count; home_q: the default start configuration (out of the camera's view of
+    the pick zone, TCP pointing down); joint1_xy_m: joint 1's axis on the floor plan (the bins'
+    arc is centred on it); calibration_region_m: (low, high) offsets [m] from the belt's pick
+    point of the box the calibration sphere's centres are drawn in (pipelines/sim_calibration.py).
+    """
+
+    model: str
+    dof: int
+    home_q: tuple[float, ...]
+    joint1_xy_m: tuple[float, float]
+    calibration_region_m: tuple[tuple[float, float, float], tuple[float, float, float]]
+
+
+ROBOT_PROFILES = {
+    # TCP 0.7 m above the belt's near edge, pointing down, elbow up: beside the pick zone. The
+    # calibration box was measured for the default cell (pick point (1.0, 0.0, 0.8)).
+    "irb4600": RobotProfile("irb4600", 6, (-0.0766, -0.0959, -0.6737, 1.7662, 0.9622, -0.0116), JOINT1_XY_M,
+                            _offset(((0.65, -0.45, 0.95), (1.45, 0.45, 1.65)), (1.0, 0.0, 0.8))),
+    # pybullet_data's kuka_iiwa/model.urdf on a 0.5 m pedestal with the IRB 4600's gripper (app/sim/robots.py).
+    # Home: TCP at (0.35, 0, 1.15), pointing down, elbow up (axes 1, 3, 5, 7 at zero): 0.35 m above
+    # the near edge of a belt 0.8 m high centred 0.6 m in front of the arm (scenarios/iiwa-7dof.toml);
+    # the sphere box lies between the pick zone and a camera on the belt's far side.
+    "kuka_iiwa": RobotProfile("kuka_iiwa", 7, (0.0, -0.0528, 0.0, -1.2484, 0.0, 1.946, 0.0), (0.0, 0.0),
+                              ((-0.3, -0.35, 0.3), (0.4, 0.35, 0.75))),
+}
+ROBOT_MODELS = tuple(ROBOT_PROFILES)
+
+
+def robot_profile(model: str) -> RobotProfile:
+    if model not in ROBOT_PROFILES:
+        raise ValueError(f"RobotConfig.model: got {model!r}; expected one of {', '.join(ROBOT_MODELS)}")
+    return ROBOT_PROFILES[model]
 
 
 def _check(cls: str, name: str, value, ok: bool, expected: str) -> None:
@@ -33,6 +78,21 @@ def _vector(cls: str, name: str, value, width: int) -> None:
     ok = (isinstance(value, tuple | list) and len(value) == width
           and all(isinstance(v, int | float) and math.isfinite(v) for v in value))
     _check(cls, name, value, ok, f"{width} finite numbers")
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Which arm the cell builds: "irb4600" (the paper's arm, assets/urdf/irb4600.urdf) or
+    "kuka_iiwa" (pybullet_data's 7-axis LBR iiwa carrying the same gripper)."""
+
+    model: str = "irb4600"
+
+    def __post_init__(self):
+        robot_profile(self.model)
+
+    @property
+    def profile(self) -> RobotProfile:
+        return robot_profile(self.model)
 
 
 @dataclass(frozen=True)
@@ -152,12 +212,13 @@ class SphereToolConfig:
 
 @dataclass(frozen=True)
 class ArmConfig:
-    """Position control of the six axes.
+    """Position control of the arm's axes.
 
     speed_fraction: share of each axis' speed limit a joint move may use (1.0 = the datasheet);
     position_gain / velocity_gain: PyBullet's motor gains; settle_*: when a move counts as
     finished (joint error [rad] and speed [rad/s]) and how many steps it may wait for that.
-    home_q: the configuration the arm starts in (out of the camera's view of the pick zone).
+    home_q: the configuration the arm starts in [rad], one angle per axis; None: the robot's
+    own (RobotProfile.home_q). CellConfig checks the count against the chosen robot.
     """
 
     speed_fraction: float = 1.0
@@ -169,8 +230,7 @@ class ArmConfig:
     waypoint_spacing_m: float = 0.01
     waypoint_spacing_rad: float = math.radians(2.0)
     max_waypoint_jump_rad: float = 0.25
-    # TCP 0.7 m above the belt's near edge, pointing down, elbow up: beside the pick zone.
-    home_q: tuple[float, ...] = (-0.0766, -0.0959, -0.6737, 1.7662, 0.9622, -0.0116)
+    home_q: tuple[float, ...] | None = None
 
     def __post_init__(self):
         c = "ArmConfig"
@@ -180,7 +240,10 @@ class ArmConfig:
             _positive(c, name, getattr(self, name))
         _check(c, "max_settle_steps", self.max_settle_steps,
                isinstance(self.max_settle_steps, int) and self.max_settle_steps >= 0, "an integer >= 0")
-        _vector(c, "home_q", self.home_q, 6)
+        if self.home_q is not None:
+            ok = (isinstance(self.home_q, tuple | list) and len(self.home_q) > 0
+                  and all(isinstance(v, int | float) and math.isfinite(v) for v in self.home_q))
+            _check(c, "home_q", self.home_q, ok, "finite joint angles [rad], one per axis (or None: the robot's home)")
 
 
 @dataclass(frozen=True)
@@ -204,8 +267,9 @@ class GripperConfig:
 
 @dataclass(frozen=True)
 class CellConfig:
-    """Everything the world builds. ``belt=None`` leaves the conveyor out; ``bins=False`` the bins;
-    ``sphere_tool`` attaches the calibration sphere. classes: object class names, one bin each."""
+    """Everything the world builds. ``belt=None`` leaves the conveyor out; ``bins=None`` the bins;
+    ``sphere_tool`` attaches the calibration sphere. classes: object class names, one bin each.
+    robot: which arm; ``arm.home_q`` None becomes the robot's home (so ``arm.home_q`` is always set)."""
 
     time_step_s: float = 1.0 / 240.0
     solver_iterations: int = 150
@@ -216,6 +280,7 @@ class CellConfig:
     arm: ArmConfig = field(default_factory=ArmConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
     sphere_tool: SphereToolConfig | None = None
+    robot: RobotConfig = field(default_factory=RobotConfig)
 
     def __post_init__(self):
         c = "CellConfig"
@@ -224,6 +289,11 @@ class CellConfig:
         _check(c, "solver_iterations", self.solver_iterations,
                isinstance(self.solver_iterations, int) and self.solver_iterations >= 10, "an integer >= 10")
         _check(c, "classes", self.classes, len(set(self.classes)) == len(self.classes), "distinct class names")
+        profile = self.robot.profile
+        if self.arm.home_q is None:
+            object.__setattr__(self, "arm", replace(self.arm, home_q=profile.home_q))
+        _check(c, "arm.home_q", self.arm.home_q, len(self.arm.home_q) == profile.dof,
+               f"{profile.dof} joint angles [rad], one per axis of {profile.model}")
         if self.bins is not None:
             _check(c, "classes", self.classes, len(self.classes) <= len(self.bins.angles_deg),
                    f"at most {len(self.bins.angles_deg)} classes (one bin angle each in BinLayout.angles_deg)")

@@ -55,14 +55,16 @@ def build_floor(sim: BulletClient) -> int:
     return floor
 
 
-def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str) -> Bin:
-    """Bin ``index`` of the layout (its angle around joint 1), collecting ``class_name``."""
+def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str,
+              joint1_xy_m: tuple[float, float] = JOINT1_XY_M) -> Bin:
+    """Bin ``index`` of the layout (its angle around the arm's joint 1 at ``joint1_xy_m`` [m],
+    default the IRB 4600's), collecting ``class_name``."""
     p = sim.p
     sx, sy, h = layout.size_m
     w = layout.wall_m
     angle = math.radians(layout.angles_deg[index])
-    cx = JOINT1_XY_M[0] + layout.radius_m * math.cos(angle)
-    cy = JOINT1_XY_M[1] + layout.radius_m * math.sin(angle)
+    cx = joint1_xy_m[0] + layout.radius_m * math.cos(angle)
+    cy = joint1_xy_m[1] + layout.radius_m * math.sin(angle)
     parts = [([sx / 2, sy / 2, w / 2], [0, 0, w / 2])]  # bottom, then the four walls
     parts += [([w / 2, sy / 2, h / 2], [side * (sx / 2 - w / 2), 0, h / 2]) for side in (1, -1)]
     parts += [([sx / 2, w / 2, h / 2], [0, side * (sy / 2 - w / 2), h / 2]) for side in (1, -1)]

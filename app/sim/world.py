@@ -9,13 +9,21 @@ Order inside the constructor matters: the EGL renderer plugin is loaded before a
 loaded earlier render blank through EGL). ``step()`` is the one way time passes: due spawns,
 then the belt's velocity rule, then one physics step, then the sphere tool follows the flange.
 The world frame is the robot base frame b.
+
+The arm is ``CellConfig.robot.model``: the IRB 4600 (assets/urdf/irb4600.urdf) or pybullet_data's
+KUKA LBR iiwa on a pedestal with the same gripper, its URDF composed at build time in a temporary
+directory (app/kinematics/mounted_urdf.py) that the world removes on close.
 """
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 
 from app.kinematics import chain_from_urdf
+from app.kinematics.mounted_urdf import write_kuka_iiwa_urdf
 from app.kinematics.robots import IRB4600_URDF
 from app.sim.arm import Arm
 from app.sim.camera import RGBDCamera, select_renderer
@@ -32,8 +40,19 @@ FRICTION_ERP = 0.8
 SPAWN_DROP_M = 0.005  # new objects appear this far above the belt and settle onto it
 
 
+def robot_urdf(model: str, directory: str | Path) -> Path:
+    """The URDF the cell loads for ``model`` (a RobotConfig model): the IRB 4600's shipped file, or
+    the iiwa with the gripper written into ``directory``. Its links include ``base_link``,
+    ``flange``, ``tcp`` and the gripper's fingers."""
+    if model == "irb4600":
+        return IRB4600_URDF
+    if model == "kuka_iiwa":
+        return write_kuka_iiwa_urdf(directory)
+    raise ValueError(f"RobotConfig.model: got {model!r}; the cell builds irb4600, kuka_iiwa")
+
+
 class World:
-    """The IRB 4600 with its gripper, a conveyor, one bin per class, a floor and an RGB-D camera."""
+    """An arm with its gripper, a conveyor, one bin per class, a floor and an RGB-D camera."""
 
     def __init__(self, config: CellConfig | None = None, rng: np.random.Generator | None = None):
         self.config = config if config is not None else CellConfig()
@@ -58,16 +77,21 @@ class World:
         self.objects: dict[int, SpawnedObject] = {}
         self._pending: list[SpawnEvent] = []
         self.floor = build_floor(sim)
-        self.robot = sim.load_urdf(IRB4600_URDF, fixed_base=True)
+        profile = c.robot.profile
+        self._urdf_dir = tempfile.TemporaryDirectory(prefix="graspdemo_robot_") if c.robot.model != "irb4600" else None
+        self.urdf_path = robot_urdf(c.robot.model, self._urdf_dir.name if self._urdf_dir else "")
+        self.robot = sim.load_urdf(self.urdf_path, fixed_base=True)
         # A sleeping multibody ignores its motors: an arm at rest would freeze with whatever
         # tracking error it had (seen: 1 mrad on axis 6 once an object rested on the belt).
         sim.p.changeDynamics(self.robot, -1, activationState=sim.p.ACTIVATION_STATE_DISABLE_SLEEPING,
                              physicsClientId=sim.id)
-        self.chain = chain_from_urdf(IRB4600_URDF, "base_link", "tcp")
-        self.flange_chain = chain_from_urdf(IRB4600_URDF, "base_link", "flange")
-        # The pedestal stands on the floor and link1's joint housing reaches into it: contacts
-        # there would only fight the fixed base (and, measured, stall the axis motors).
-        for link in (-1, 0, 1):
+        self.chain = chain_from_urdf(self.urdf_path, "base_link", "tcp", name=c.robot.model)
+        self.flange_chain = chain_from_urdf(self.urdf_path, "base_link", "flange", name=c.robot.model)
+        # The pedestal stands on the floor and the IRB 4600's link1 joint housing reaches into it:
+        # contacts there would only fight the fixed base (and, measured, stall the axis motors).
+        # Filtered: every link up to and including the one joint 1 turns (IRB 4600: -1, 0, 1).
+        first_axis_link = sim.joint_indices(self.robot)[self.chain.joint_names[0]]
+        for link in range(-1, first_axis_link + 1):
             sim.p.setCollisionFilterPair(self.robot, self.floor, link, -1, 0, physicsClientId=sim.id)
         self.arm = Arm(sim, self.robot, self.chain, c.arm, self.step, self.rng)
         self.gripper = Gripper(sim, self.robot, c.gripper, self.step)
@@ -77,7 +101,7 @@ class World:
         self.bins: dict[str, Bin] = {}
         if c.bins is not None:
             for i, name in enumerate(c.classes):
-                self.bins[name] = build_bin(sim, c.bins, i, name)
+                self.bins[name] = build_bin(sim, c.bins, i, name, profile.joint1_xy_m)
         self.camera = RGBDCamera(sim, c.camera, self.renderer, self.rng)
         self.mast = build_camera_mast(sim, self.camera.T_base_cam)
         self.sphere_tool = None
@@ -92,6 +116,9 @@ class World:
         if getattr(self, "sphere_tool", None) is not None:
             self.sphere_tool.close()
         self.sim.close()
+        if getattr(self, "_urdf_dir", None) is not None:
+            self._urdf_dir.cleanup()
+            self._urdf_dir = None
 
     def __enter__(self) -> World:
         return self
@@ -196,5 +223,5 @@ class World:
                 if c[3] in moving:
                     nearest = min(nearest, float(c[8]))
         self.sim.set_joint_positions(self.robot, self.arm.joints, saved)
-        self.arm.command(self.arm.target, np.zeros(6))
+        self.arm.command(self.arm.target, np.zeros(len(self.arm.joints)))
         return nearest
