@@ -22,20 +22,27 @@ def register(sub) -> None:
     p.add_argument("--detector", choices=("maskrcnn", "oracle"), help="override the scenario's detector")
     p.add_argument("--objects", type=int, help="override the scenario's object count")
     p.add_argument("--calibration", metavar="FILE", help="read this calibration file instead of calibrating")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes, one episode each (default 1)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes, one episode each (default 1); "
+                   "with --ray alone: the most CPUs of the local Ray instance")
+    p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="one Ray task per episode: no value starts a private local Ray instance for this call "
+                   "(all cores, or --workers N), 'auto' joins the cluster `ray start` runs on this machine, "
+                   "HOST:PORT (6379) or ray://HOST:PORT (10001) a remote head node; see docs/episodes.md")
     p.add_argument("--json", action="store_true", help="print the merged summary as one JSON object")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from pipelines.scenario import load_scenario
-    from pipelines.sweep import run_sweep
+    from pipelines.sweep import check_ray_address, run_sweep
 
     if args.episodes < 1:
         raise ValueError(f"--episodes: got {args.episodes}; expected an integer >= 1")
     scenario = load_scenario(args.scenario)
     if args.objects is not None:
         scenario = scenario.replace(objects={"count": args.objects})
+    if args.ray is not None:
+        check_ray_address(args.ray)  # before the progress bar: a bad address is one clear line
     seeds = list(range(args.seed, args.seed + args.episodes))
     from tqdm import tqdm
 
@@ -47,7 +54,8 @@ def run(args) -> int:
         bar.set_postfix_str(f"seed {m['seed']}: {m['placed_correct']}/{m['objects']} placed")
 
     summary = run_sweep(scenario, seeds, args.out, video=args.video, detector_kind=args.detector,
-                        calibration_file=args.calibration, workers=args.workers, on_episode=done)
+                        calibration_file=args.calibration, workers=args.workers, on_episode=done,
+                        ray_address=args.ray)
     bar.close()
     if args.json:
         print(json.dumps(summary))
