@@ -12,8 +12,9 @@ from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 
 SMALL_CAMERA = CameraConfig(width_px=160, height_px=120, renderer="tiny")
 IIWA = RobotConfig("kuka_iiwa")
-# The layout of scenarios/iiwa-7dof.toml: the belt 0.6 m in front of joint 1, bins behind the arm.
-IIWA_CELL = CellConfig(robot=IIWA, camera=SMALL_CAMERA, belt=BeltConfig(centre_xy_m=(0.6, 0.0), speed_mps=0.0),
+# The layout of scenarios/iiwa-7dof.toml: the belt (top 0.7 m) 0.6 m in front of joint 1, bins behind the arm.
+IIWA_CELL = CellConfig(robot=IIWA, camera=SMALL_CAMERA,
+                       belt=BeltConfig(centre_xy_m=(0.6, 0.0), top_height_m=0.7, speed_mps=0.0),
                        bins=BinLayout(radius_m=0.65, angles_deg=(110.0, -110.0), size_m=(0.5, 0.5, 0.55)),
                        classes=("box", "cylinder"))
 

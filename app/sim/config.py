@@ -44,11 +44,11 @@ ROBOT_PROFILES = {
     "irb4600": RobotProfile("irb4600", 6, (-0.0766, -0.0959, -0.6737, 1.7662, 0.9622, -0.0116), JOINT1_XY_M,
                             _offset(((0.65, -0.45, 0.95), (1.45, 0.45, 1.65)), (1.0, 0.0, 0.8))),
     # pybullet_data's kuka_iiwa/model.urdf on a 0.5 m pedestal with the IRB 4600's gripper (app/sim/robots.py).
-    # Home: TCP at (0.35, 0, 1.15), pointing down, elbow up (axes 1, 3, 5, 7 at zero): 0.35 m above
-    # the near edge of a belt 0.8 m high centred 0.6 m in front of the arm (scenarios/iiwa-7dof.toml);
-    # the sphere box lies between the pick zone and a camera on the belt's far side.
+    # Home: TCP at (0.35, 0, 1.15), pointing down, elbow up (axes 1, 3, 5, 7 at zero): 0.45 m above
+    # the near edge of a belt 0.7 m high centred 0.6 m in front of the arm (scenarios/iiwa-7dof.toml);
+    # the sphere box lies between the pick zone and a camera above the belt's far side.
     "kuka_iiwa": RobotProfile("kuka_iiwa", 7, (0.0, -0.0528, 0.0, -1.2484, 0.0, 1.946, 0.0), (0.0, 0.0),
-                              ((-0.3, -0.35, 0.3), (0.4, 0.35, 0.75))),
+                              ((-0.3, -0.35, 0.3), (0.4, 0.35, 0.85))),
 }
 ROBOT_MODELS = tuple(ROBOT_PROFILES)
 
