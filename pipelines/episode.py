@@ -32,8 +32,7 @@ import numpy as np
 # torchvision must be imported before PyBullet's EGL renderer plugin loads: importing it afterwards
 # segfaults (torchvision pulls in triton, whose LLVM clashes with the renderer's Mesa LLVM).
 import detectors.predictor  # noqa: F401, I001
-from app.sim.arm import top_down_pose
-from app.sim.config import ArmConfig, BeltConfig, BinLayout, CameraConfig, CellConfig, GripperConfig
+from app.sim.config import ArmConfig, BeltConfig, BinLayout, CameraConfig, CellConfig, GripperConfig, RobotConfig
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.objects import SpawnSchedule, plan_spawns
 from app.sim.world import World
@@ -50,33 +49,31 @@ RELEASE_SETTLE_STEPS = 120  # after the last release, before the bins are read
 # knocks the object over (seen: tall cylinders tipped during the descend).
 MAX_TCP_BELOW_TOP_M = 0.012
 MIN_ARM_CLEARANCE_M = 0.01  # arm links to belt, bins and floor at the grasp configuration
+YAW_STEP_RAD = np.radians(15.0)  # jaw-yaw continuation step of the grasp planning
+CARRY_IK_STEP_M = 0.05  # continuation step of the drop pose's IK
+CARRY_BELT_MARGIN_M = 0.15  # the held object stays lifted until the TCP is this far off the belt
+JAW_MARGIN_M = 0.02  # open jaws this much wider than the side they close across (perception errors)
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
 
 
-class UnsupportedRobot(ValueError):
-    """The scenario names a robot the simulated cell cannot build yet."""
-
-
 def cell_config(scenario: Scenario) -> CellConfig:
-    """The cell a scenario describes (app.sim validates it once more)."""
+    """The cell a scenario describes (app.sim validates it once more); the arm starts at its
+    robot's home (app.sim.config.ROBOT_PROFILES)."""
     s = scenario
-    if s.robot.model != "irb4600":
-        raise UnsupportedRobot(
-            f"robot.model: got {s.robot.model!r}; the simulated cell builds only 'irb4600' so far. A 7-DOF arm "
-            "from pybullet_data needs app/sim support: World loads IRB4600_URDF unconditionally, and Arm "
-            "(6 joints), ArmConfig.home_q (6 values), the production IK solver (a DH chain) and the gripper "
-            "(the IRB 4600 URDF's fingers) assume that arm")
     camera = CameraConfig(eye_m=s.camera.eye_m, target_m=s.camera.target_m, fovy_deg=s.camera.fovy_deg,
                           width_px=s.camera.width_px, height_px=s.camera.height_px,
                           depth_noise_m_at_1m=s.camera.depth_noise_m_at_1m, rgb_noise_std=s.camera.rgb_noise_std,
                           renderer=s.camera.renderer)
     return CellConfig(
-        belt=BeltConfig(speed_mps=s.belt.speed_mps, pick_offset_m=s.belt.pick_offset_m),
+        belt=BeltConfig(speed_mps=s.belt.speed_mps, pick_offset_m=s.belt.pick_offset_m, centre_xy_m=s.belt.centre_xy_m,
+                        top_height_m=s.belt.top_height_m),
         camera=camera,
-        bins=BinLayout(radius_m=s.bins.radius_m, angles_deg=s.bins.angles_deg),
+        bins=BinLayout(radius_m=s.bins.radius_m, angles_deg=s.bins.angles_deg,
+                       size_m=(*BinLayout.size_m[:2], s.bins.height_m)),
         classes=s.bin_classes,
         arm=ArmConfig(speed_fraction=s.robot.speed_fraction),
         gripper=GripperConfig(force_n=s.grasp.force_n),
+        robot=RobotConfig(model=s.robot.model),
     )
 
 
@@ -106,7 +103,8 @@ def calibrate(scenario: Scenario, cell: CellConfig, seed: int, calibration_file:
 
         config = SimCalibrationConfig(poses=c.poses, depth_noise_mm=c.depth_noise_mm, method=c.method, seed=seed,
                                       renderer=cell.camera.renderer, camera=replace(cell.camera,
-                                                                                    depth_noise_m_at_1m=0.0))
+                                                                                    depth_noise_m_at_1m=0.0),
+                                      cell=cell)
         sim_report, _, _, calibration = calibrate_in_sim(config)
         T = np.linalg.inv(calibration.T_cam_base)
         report = {"mode": "sim", "poses": sim_report["poses_used"], "method": c.method,
@@ -142,6 +140,7 @@ class BeltCell(World):
         self.on_step = on_step
         self.travel_m = 0.0
         self.claimed: set[int] = set()  # objects a pick cycle owns or gave up on: the barrier ignores them
+        self.carrying: int | None = None  # the body in the gripper on its way to a bin: never "missed"
         self.passed: list[int] = []  # objects that went past the pick zone, in order
         self.barrier_body: int | None = None
         self.spawned: list = []
@@ -201,6 +200,8 @@ class BeltCell(World):
             self._fed += 1
         self.travel_m += self.conveyor.speed_mps * self.config.time_step_s
         for body in sorted(self.objects):
+            if body == self.carrying:  # its arc to the bin may pass low over the belt's downstream end
+                continue
             along, up = self.along(body)
             if along > MISS_ALONG_M and -0.05 <= up <= ON_BELT_M:
                 self.passed.append(body)
@@ -410,43 +411,88 @@ class Episode:
         self._T_ready = world.chain.forward(q_home)
         return q_home
 
-    def _plan_grasp(self, world: BeltCell, T: np.ndarray, top_z_m: float, rec: PickRecord):
-        """(T_grasp, T_above, q_above) for the better of the two equivalent jaw directions (a
-        parallel jaw is symmetric under a half turn): both solved by the production IK from the
-        current joints, kept if the arm clears the belt and bins at the grasp, the nearer to the
-        current joints first. (None, None, None) when neither works."""
+    def _plan_grasp(self, world: BeltCell, T: np.ndarray, grasp, rec: PickRecord):
+        """(T_grasp, T_above, q_above) for the best of the equivalent jaw directions: the
+        perceived one and its half turn (a parallel jaw is symmetric), and, when the object's
+        length also fits between the open jaws with JAW_MARGIN_M to spare, the two quarter turns
+        (the jaws across the long side). Each is kept if the arm clears the belt and bins at the
+        grasp; the one nearest home wins. (None, None, None) when none works.
+
+        Each is reached by continuation: the home pose moved above the object (home's jaw yaw),
+        then the jaw turned to its yaw in steps of at most YAW_STEP_RAD, every solve seeded from
+        the last. No single axis turns the jaw about the vertical in this arm's top-down poses
+        (axis 6 is horizontal there; axes 4-6 share the turn), and solving the turned pose from
+        home in one go reached other branches: wrist flips whose carry flung the object out of
+        the fingers. Along the home branch the jaw turns only about -80..+45 deg before axis 4
+        meets its limit or the elbow changes branch: the quarter turns keep every box inside it."""
+        top_z_m = grasp.top_z_m
         arm = world.arm
         q_ref = self._pick_ready_q(world)
-        options = []
-        for flip in (False, True):
+        T_ready_above = self._T_ready.copy()
+        T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M)
+                                + self.scenario.grasp.approach_height_m]
+        ready = arm.solver.solve(T_ready_above, q_ref)
+        rec.ik_iterations += int(ready.iterations)
+        if not ready.success:
+            return None, None, None
+        yaw_ready = float(np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
+        turns = [0.0, np.pi]
+        if grasp.length_m + JAW_MARGIN_M <= 2 * world.gripper.travel_m:
+            turns += [np.pi / 2, -np.pi / 2]
+        options, candidates = [], []
+        for turn in turns:
             Tg = T.copy()
-            if flip:
-                Tg[:3, :2] = -Tg[:3, :2]
+            c, s_ = np.cos(turn), np.sin(turn)
+            Tg[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ T[:3, :3]
             Ta = Tg.copy()  # the finger tips approach_height_m above the object's top
-            Ta[2, 3] = max(Tg[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M) + self.scenario.grasp.approach_height_m
-            # Seeded from the pick-ready joints with axis 6 turned by the jaw yaw (either sense):
-            # Newton then stays on that branch instead of wandering to a wrist flip.
-            dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0]) - np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
+            Ta[2, 3] = T_ready_above[2, 3]
+            dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0])) - yaw_ready
             dyaw = (dyaw + np.pi) % (2 * np.pi) - np.pi
-            for sense in (1.0, -1.0):
-                seed = q_ref.copy()
-                seed[5] += sense * dyaw
-                ik_a = arm.solver.solve(Ta, seed)
-                rec.ik_iterations += int(ik_a.iterations)
-                if not ik_a.success:
-                    continue
-                ik_g = arm.solver.solve(Tg, ik_a.q)
-                rec.ik_iterations += int(ik_g.iterations)
-                if not ik_g.success or np.max(np.abs(ik_g.q - ik_a.q)) > 0.5:
-                    continue
-                if world.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
-                    continue
-                options.append((float(np.max(np.abs(ik_a.q - q_ref))), Tg, Ta, ik_a))
+            candidates.append((turn, Tg, Ta, dyaw))
+        for continuation in (True, False):
+            for turn, Tg, Ta, dyaw in candidates:
+                self._grasp_option(world, ready.q, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec, options,
+                                   continuation)
+            if options:
+                break
         if not options:
             return None, None, None
-        _, Tg, Ta, ik = min(options, key=lambda o: o[0])
+        _, Tg, Ta, ik, width = min(options, key=lambda o: o[0])
         rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
+        rec.grasp_width_m = float(width)
         return Tg, Ta, ik.q
+
+    def _grasp_option(self, world: BeltCell, q_ready, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec, options,
+                      continuation: bool) -> None:
+        """Solve one jaw direction (see _plan_grasp) and append it to ``options`` when it works.
+        Without ``continuation`` (the fallback when no direction works along the home branch),
+        the turned pose is solved straight from the home branch above the object; the carry then
+        stays on whatever branch that reaches (it turns about axis 1, see _carry_goal)."""
+        arm = world.arm
+        q_ref = np.array(world.config.arm.home_q)
+        ik_a, q = None, np.asarray(q_ready, dtype=float)
+        if continuation:
+            for yaw in np.linspace(0.0, dyaw, 1 + max(1, int(np.ceil(abs(dyaw) / YAW_STEP_RAD))))[1:]:
+                c, s_ = np.cos(yaw), np.sin(yaw)
+                Tk = T_ready_above.copy()
+                Tk[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ T_ready_above[:3, :3]
+                ik_a = arm.solver.solve(Tk, q)
+                rec.ik_iterations += int(ik_a.iterations)
+                if not ik_a.success or np.max(np.abs(ik_a.q - q)) > 4 * YAW_STEP_RAD:
+                    return
+                q = ik_a.q
+        ik_a = arm.solver.solve(Ta, q)  # the exact perceived orientation (a near-top-down pose)
+        rec.ik_iterations += int(ik_a.iterations)
+        if not ik_a.success:
+            return
+        ik_g = arm.solver.solve(Tg, ik_a.q)
+        rec.ik_iterations += int(ik_g.iterations)
+        if not ik_g.success or np.max(np.abs(ik_g.q - ik_a.q)) > 0.5:
+            return
+        if world.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
+            return
+        width = grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m
+        options.append((float(np.max(np.abs(ik_a.q - q_ref))), Tg, Ta, ik_a, width))
 
     def _cycle(self, world: BeltCell) -> None:
         g = self.scenario.grasp
@@ -479,7 +525,7 @@ class Episode:
             T = self._grasp_pose(world, obj)
             rec.grasp_width_m = float(obj.grasp.width_m)
             rec.grasp_error_m = float(np.linalg.norm(world.object_pose(body)[:2, 3] - T[:2, 3]))
-            held, reason = self._grasp(world, T, obj.grasp.top_z_m, rec, mark)
+            held, reason = self._grasp(world, T, obj.grasp, rec, mark)
             if held is not None:
                 break
             rec.reason = reason
@@ -509,16 +555,17 @@ class Episode:
         if self.progress is not None:
             self.progress(rec)
 
-    def _grasp(self, world: BeltCell, T: np.ndarray, top_z_m: float, rec: PickRecord,
+    def _grasp(self, world: BeltCell, T: np.ndarray, grasp, rec: PickRecord,
                mark) -> tuple[int | None, str]:
         """Approach above, descend, close, lift; (held body or None, reason)."""
         g = self.scenario.grasp
+        top_z_m = grasp.top_z_m
         arm, gripper = world.arm, world.gripper
         self.phase = "approach"
         t = world.steps
-        T, T_above, q_above = self._plan_grasp(world, T, top_z_m, rec)
+        T, T_above, q_above = self._plan_grasp(world, T, grasp, rec)
         if T is None:
-            return None, "IK: no collision-free solution for the grasp (either jaw direction)"
+            return None, "IK: no collision-free solution for the grasp (any jaw direction)"
         rec.grasp_T_base_tcp = T.tolist()
         gripper.open()
         move = arm.move_joints(q_above, settle=False)
@@ -555,7 +602,12 @@ class Episode:
         target = world.bins.get(rec.class_name)
         if target is None:  # a detector class without a bin: the first bin collects it
             target = next(iter(world.bins.values()))
-        move = arm.move_to_pose(top_down_pose(target.drop_point), settle=False)
+        q_drop, reason = self._carry_goal(world, target.drop_point)
+        world.carrying = held
+        try:
+            move = arm.follow(self._carry_path(world, arm.target, q_drop), settle=False) if q_drop is not None else None
+        finally:
+            world.carrying = None
         t = mark("carry", t)
         self.phase = "release"
         gripper.open()
@@ -568,8 +620,90 @@ class Episode:
         rec.placed_bin = inside[0] if inside else ""
         rec.outcome = "placed" if inside else "dropped"
         rec.correct = bool(inside) and inside[0] == rec.true_class
-        if not move.ok:
-            rec.reason = f"carry: {move.reason}"
+        if move is None or not move.ok:
+            rec.reason = f"carry: {reason if move is None else move.reason}"
+
+    def _carry_path(self, world: BeltCell, q_start, q_goal, waypoints: int = 48):
+        """Joint path to the bin that keeps the held object at its lifted height while it is over
+        the belt: axis 1 turns evenly along the path, the other axes (which lower the TCP to the
+        drop height) wait until the TCP has left the belt's footprint by CARRY_BELT_MARGIN_M, then
+        blend in (smoothstep). A straight joint move lowered the object during the whole turn and
+        swept it through the next objects coming down the belt. One quintic time scaling over the
+        path, as fast as the axis limits allow (axis 1's turn sets it)."""
+        from app.sim.trajectory import waypoint_path
+
+        arm = world.arm
+        q0, q1 = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+        belt = world.conveyor
+        c = belt.config
+        s_clear = 0.0
+        for s in np.linspace(0.0, 1.0, 97):
+            q = q0.copy()
+            q[0] += s * (q1[0] - q0[0])
+            rel = world.chain.forward(q)[:3, 3] - belt.pick_point
+            over = (abs(float(rel @ belt.lateral)) <= c.width_m / 2 + CARRY_BELT_MARGIN_M
+                    and abs(float(rel @ belt.direction) + c.pick_offset_m) <= c.length_m / 2 + CARRY_BELT_MARGIN_M)
+            if not over:
+                s_clear = float(s)
+                break
+        else:
+            s_clear = 0.0  # the bin itself is over the belt: nothing to keep clear of
+        S = np.linspace(0.0, 1.0, waypoints + 1)
+        u = np.clip((S - s_clear) / max(1e-9, 1.0 - s_clear), 0.0, 1.0)
+        blend = u * u * (3.0 - 2.0 * u)
+        W = q0 + blend[:, None] * (q1 - q0)
+        W[:, 0] = q0[0] + S * (q1[0] - q0[0])
+        return waypoint_path(W, arm.velocity_limits, world.config.time_step_s, 0.0, arm.config.speed_fraction)
+
+    def _carry_goal(self, world: BeltCell, drop_point) -> tuple[np.ndarray | None, str]:
+        """Joints that put the TCP at ``drop_point`` (3,) [m], on the branch the arm is on: the
+        current pose turned about axis 1 towards the bin (same orientation relative to the arm,
+        so the wrist hardly moves), then moved over the bin at that height and down to the drop
+        point in CARRY_IK_STEP_M steps, each solve seeded from the last; where the branch cannot go
+        down all the way (the wrist meets a limit), it releases from the lowest point it reached
+        over the bin. Solving the drop pose from the lifted joints alone (or from
+        the turned joints in one go) reached other branches (wrist turns of up to 4.6 rad: objects flung
+        out of the fingers, and 1.8-2.0 s carries)."""
+        arm = world.arm
+        q_now = arm.target.copy()
+        frames, T_now = world.chain.joint_frames(q_now)
+        axis_xy = frames[0][:2, 3]
+        drop = np.asarray(drop_point, dtype=float)
+        turn = (np.arctan2(drop[1] - axis_xy[1], drop[0] - axis_xy[0])
+                - np.arctan2(T_now[1, 3] - axis_xy[1], T_now[0, 3] - axis_xy[0]))
+        turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
+        c, s_ = np.cos(turn), np.sin(turn)
+        T_goal = np.eye(4)
+        T_goal[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ T_now[:3, :3]
+        T_goal[:3, 3] = drop
+        seeds = []
+        for k in (0.0, -2 * np.pi, 2 * np.pi):  # axis 1 may have to go the long way round its limits
+            seed = q_now.copy()
+            seed[0] += turn + k
+            if world.chain.lower[0] <= seed[0] <= world.chain.upper[0]:
+                seeds.append(seed)
+        start = (T_goal[:3, :3] @ T_now[:3, :3].T) @ (T_now[:3, 3] - np.array([*axis_xy, 0.0]))
+        start += np.array([*axis_xy, 0.0])  # the TCP turned with axis 1: what each seed reaches exactly
+        above = np.array([drop[0], drop[1], max(start[2], drop[2])])
+        def segment(a, b) -> list[np.ndarray]:  # points every CARRY_IK_STEP_M at most, a excluded, b included
+            n = max(1, int(np.ceil(np.linalg.norm(b - a) / CARRY_IK_STEP_M)))
+            return [a + k / n * (b - a) for k in range(1, n + 1)]
+
+        points = segment(start, above)
+        across = len(points)  # the first `across` points bring the TCP over the bin at the lifted height
+        points += segment(above, drop)
+        for seed in seeds:
+            q, reached = seed, 0
+            for point in points:
+                T_k = T_goal.copy()
+                T_k[:3, 3] = point
+                result = arm.solver.solve(T_k, q)
+                if not result.success or np.max(np.abs(result.q - q)) > 0.5:
+                    break
+                q, reached = result.q, reached + 1
+            if reached >= across:  # over the bin (down to the drop point, or as low as this branch reaches)
+                return q, ""
+        return None, "IK: no solution over the bin on the arm's branch"
 
 
 def run_episode(scenario: Scenario, seed: int = 0, out_dir="out/episodes", video: bool = True, detector=None,

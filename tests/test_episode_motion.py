@@ -1,0 +1,86 @@
+"""The episode's motion planning on the IRB 4600 cell: grasps for any jaw yaw stay on the home
+branch, and the carry keeps the held object lifted while it is over the belt."""
+
+import numpy as np
+import pytest
+
+from app.grasp import GraspPose
+from app.sim.arm import top_down_pose
+from app.sim.world import World
+from pipelines.episode import CARRY_BELT_MARGIN_M, Episode, cell_config
+from pipelines.metrics import PickRecord
+from pipelines.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def cell(tmp_path_factory):
+    scenario = load_scenario("default").replace(detector="oracle")
+    episode = Episode(scenario, 0, tmp_path_factory.mktemp("motion"), video=False)
+    with World(cell_config(scenario), rng=np.random.default_rng(0)) as world:
+        yield episode, world
+
+
+def box_grasp(world, yaw_rad: float, width=0.05, length=0.06, height=0.06) -> GraspPose:
+    pick = world.conveyor.pick_point
+    top = float(pick[2]) + height
+    T = top_down_pose([pick[0], pick[1], top - 0.012], yaw_rad)
+    return GraspPose(T, np.array([pick[0], pick[1], top - height / 2]), top, width, length, 500)
+
+
+def record() -> PickRecord:
+    return PickRecord(index=0, body=0, true_class="box")
+
+
+@pytest.mark.parametrize("yaw_deg", range(-180, 180, 30))
+def test_a_box_at_any_yaw_is_grasped_on_the_home_branch(cell, yaw_deg):
+    episode, world = cell
+    grasp = box_grasp(world, np.radians(yaw_deg))
+    T, T_above, q_above = episode._plan_grasp(world, grasp.T_base_tcp, grasp, record())
+    assert T is not None
+    # A quarter turn of the jaws always brings the yaw within 45 deg of home's: the wrist turns
+    # little (a wrist flip, the failure this guards against, moves axes 4-6 by 2-5 rad).
+    home = np.array(world.config.arm.home_q)
+    assert np.max(np.abs(q_above - home)[3:]) < 1.7
+    np.testing.assert_allclose(world.chain.forward(q_above)[:3, 3], T_above[:3, 3], atol=1e-6)
+
+
+def test_a_long_object_keeps_its_jaws_across_the_narrow_side(cell):
+    episode, world = cell
+    grasp = box_grasp(world, 0.3, width=0.04, length=0.11)  # 0.11 + margin does not fit 0.12 open jaws
+    T, _, _ = episode._plan_grasp(world, grasp.T_base_tcp, grasp, record())
+    assert T is not None
+    jaw = T[:3, 1]  # the jaws close along tcp y
+    assert abs(float(jaw @ grasp.T_base_tcp[:3, 1])) == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("bin_index", [0, 1])
+def test_the_carry_keeps_the_object_lifted_over_the_belt(cell, bin_index):
+    episode, world = cell
+    grasp = box_grasp(world, 0.2)
+    T, _, q_above = episode._plan_grasp(world, grasp.T_base_tcp, grasp, record())
+    lifted = world.arm.solver.solve(T_lift := _lifted(T), q_above)
+    assert lifted.success
+    world.arm.reset(lifted.q)
+    drop = list(world.bins.values())[bin_index].drop_point
+    q_drop, reason = episode._carry_goal(world, drop)
+    assert q_drop is not None, reason
+    np.testing.assert_allclose(world.chain.forward(q_drop)[:3, 3], drop, atol=1e-6)
+    path = episode._carry_path(world, lifted.q, q_drop)
+    np.testing.assert_allclose(path.positions[-1], q_drop, atol=1e-12)
+    belt = world.conveyor
+    c = belt.config
+    for q in path.positions[::4]:
+        p = world.chain.forward(q)[:3, 3]
+        rel = p - belt.pick_point
+        over = (abs(float(rel @ belt.lateral)) <= c.width_m / 2 + CARRY_BELT_MARGIN_M
+                and abs(float(rel @ belt.direction)) <= c.length_m / 2 + CARRY_BELT_MARGIN_M)
+        if over:
+            assert p[2] >= T_lift[2, 3] - 0.01
+    # Only axis 1 sets the pace: no axis beyond its speed limit.
+    assert np.all(np.abs(path.velocities) <= world.arm.velocity_limits * (1 + 1e-9))
+
+
+def _lifted(T):
+    T = T.copy()
+    T[2, 3] += 0.15
+    return T
