@@ -37,8 +37,12 @@ def evaluate_detector(weights: str | Path, data: str | Path | None = None, split
         if data is None:
             raise ValueError(f"data: {weights} has no model card naming its dataset; pass --data DIR")
     dataset = CocoSegmentation(data, split)
-    if tuple(dataset.classes) != detector.classes:
-        raise ValueError(f"data: {data} has classes {list(dataset.classes)}, the weights {list(detector.classes)}")
+    # Labels are positions in the class list, so one list must start with the other (e.g. weights
+    # trained before the "other" class was appended, scored on data that has it, or the reverse).
+    shared = min(len(dataset.classes), len(detector.classes))
+    if tuple(dataset.classes)[:shared] != tuple(detector.classes)[:shared]:
+        raise ValueError(f"data: {data} has classes {list(dataset.classes)}, the weights {list(detector.classes)}; "
+                         "one list must start with the other")
     if len(dataset) and dataset.image_size_hw != detector.input_size_hw:
         raise ValueError(f"data: {data}/{split} frames are {dataset.image_size_hw} (H, W); the weights were trained "
                          f"at {detector.input_size_hw}")
