@@ -14,6 +14,7 @@ import numpy as np
 
 TOP_BAND_M = 0.005  # points within this of the highest point form the top surface
 EXTENT_PERCENTILE = 1.0  # extents from the 1st-99th percentiles, robust to stray points
+SUPPORT_BAND_M = 0.005  # points this close to the lowest one belong to the support (belt), not the object
 MIN_POINTS = 10
 
 
@@ -56,16 +57,22 @@ def top_down_grasp(points_base, grip_depth_m: float = 0.03, min_clearance_m: flo
     top = pts[pts[:, 2] >= top_z - TOP_BAND_M]
     if len(top) < MIN_POINTS:
         top = pts
-    major, minor = principal_axes_xy(pts[:, :2])
+    # Axes and extents from the points above the support: a learned mask that spills onto the belt
+    # around the object adds belt-level points that widened the extents by 2-4 cm and turned the
+    # axes by up to 10 deg (measured on boxes at the pick zone).
+    body = pts[pts[:, 2] > bottom_z + SUPPORT_BAND_M]
+    if len(body) < MIN_POINTS:
+        body = pts
+    major, minor = principal_axes_xy(body[:, :2])
     # The middle of the top surface's extent: unbiased by the edge of a side face in the band,
     # unlike its mean.
     centre_xy = np.zeros(2)
     for axis in (major, minor):
         lo, hi = np.percentile(top[:, :2] @ axis, [EXTENT_PERCENTILE, 100.0 - EXTENT_PERCENTILE])
         centre_xy += 0.5 * (lo + hi) * axis
-    rel = pts[:, :2] - centre_xy
-    length = float(np.ptp(rel @ major))
-    width = float(np.ptp(rel @ minor))
+    rel = body[:, :2] - centre_xy
+    length, width = (float(np.subtract(*np.percentile(rel @ axis, [100.0 - EXTENT_PERCENTILE, EXTENT_PERCENTILE])))
+                     for axis in (major, minor))
     z = max(top_z - grip_depth_m, bottom_z + min_clearance_m)
     # TCP frame: z down (approach), y along the minor axis (closing direction), x = y cross z.
     z_axis = np.array([0.0, 0.0, -1.0])

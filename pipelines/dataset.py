@@ -120,9 +120,12 @@ class Randomisation:
 
     Objects: ``objects`` per frame (cell classes; in test frames ``heldout_objects`` of them are
     held-out identities) plus, in train and val frames, ``generic_objects`` random blobs (class
-    "other", any colour), each placed touching an earlier one with ``touching_probability``
-    (gap ``touching_gap_m``), else anywhere free in the zone; cylinders lie on their side with
-    ``lying_probability``; colours come from the class' range, except with
+    "other", any colour); with ``compound_probability`` such an object is a compound of
+    ``compound_parts`` smaller blobs (largest side ``compound_part_side_m``) within
+    ``compound_spread_m`` of its centre, one instance (irregular, many-lobed shapes like the
+    held-out teddy's, which single convex blobs are not); each placed touching an earlier one
+    with ``touching_probability`` (gap ``touching_gap_m``), else anywhere free in the zone;
+    cylinders lie on their side with ``lying_probability``; colours come from the class' range, except with
     ``beyond_colour_probability`` (primitives: any colour; meshes: a tint over their texture);
     held-out meshes are tinted with ``heldout_tint_probability``. ``distractors`` per frame.
     Arm: with ``arm_probability`` the arm is placed with its TCP above the zone,
@@ -139,6 +142,10 @@ class Randomisation:
     objects: tuple[int, int] = (0, 10)
     heldout_objects: tuple[int, int] = (1, 3)
     generic_objects: tuple[int, int] = (0, 3)
+    compound_probability: float = 0.5
+    compound_parts: tuple[int, int] = (2, 4)
+    compound_part_side_m: tuple[float, float] = (0.025, 0.06)
+    compound_spread_m: float = 0.03
     touching_probability: float = 0.35
     touching_gap_m: tuple[float, float] = (0.0, 0.003)
     lying_probability: float = 0.25
@@ -226,7 +233,8 @@ class Item:
     """One body to place. kind: "object" (a cell class), "heldout", "generic" (a blob, class
     "other") or "distractor"; name: the class or identity (blobs: "blob017"); size: as ObjectClass
     says; rgb: colour (None: a mesh's own) and ``tint``: whether to apply it to a mesh; xy (2,) [m];
-    yaw [rad]; lying: on its side (cylinders)."""
+    yaw [rad]; lying: on its side (cylinders); parts: a compound's blobs (kind "generic", name
+    "compound"), each (blob name, scale, dx, dy, yaw) in the item's frame [m, rad]."""
 
     kind: str
     name: str
@@ -236,6 +244,7 @@ class Item:
     xy: tuple[float, float]
     yaw_rad: float
     lying: bool
+    parts: tuple[tuple[str, float, float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -334,6 +343,16 @@ def draw_scene(rng: np.random.Generator, index: int, split: str, classes: tuple[
     layout = Layout(zone, margin_m=0.004)
     items: list[Item] = []
     for kind in kinds:
+        if kind == "generic" and rng.uniform() < r.compound_probability:
+            parts, local = _compound(rng, r)
+            rgb = tuple(float(v) for v in rng.uniform(0.03, 1.0, size=3))
+            yaw = float(rng.uniform(-np.pi, np.pi))
+            xy = layout.place_touching(local, yaw, rng, r.touching_gap_m) \
+                if rng.uniform() < r.touching_probability else None
+            xy = layout.place_free(local, yaw, rng) if xy is None else xy
+            if xy is not None:
+                items.append(Item(kind, "compound", (1.0,), rgb, True, (float(xy[0]), float(xy[1])), yaw, False, parts))
+            continue
         if kind == "generic":
             pool = usable_blobs()
             name = f"blob{pool[int(rng.integers(len(pool)))]:03d}"
@@ -388,6 +407,22 @@ def draw_scene(rng: np.random.Generator, index: int, split: str, classes: tuple[
                  noise, blur)
 
 
+def _compound(rng: np.random.Generator, r: Randomisation):
+    """Parts (blob name, scale, dx, dy, yaw) of one compound object and its footprint (a disc)."""
+    pool = usable_blobs()
+    parts, reach = [], 0.0
+    for _ in range(int(rng.integers(r.compound_parts[0], r.compound_parts[1] + 1))):
+        index = pool[int(rng.integers(len(pool)))]
+        lo, hi = blob_extent(index)
+        side = float(rng.uniform(*r.compound_part_side_m))
+        scale = side / float(np.max(hi - lo))
+        radius, angle = r.compound_spread_m * math.sqrt(float(rng.uniform())), float(rng.uniform(-np.pi, np.pi))
+        dx, dy = radius * math.cos(angle), radius * math.sin(angle)
+        parts.append((f"blob{index:03d}", scale, dx, dy, float(rng.uniform(-np.pi, np.pi))))
+        reach = max(reach, math.hypot(dx, dy) + scale * float(np.max(np.abs(np.concatenate([lo[:2], hi[:2]])))))
+    return tuple(parts), circle_footprint(reach)
+
+
 def photometric(rgb: np.ndarray, scene: Scene, rng: np.random.Generator) -> np.ndarray:
     """Exposure, light colour (per-channel gain) and gamma as one lookup table per channel, then
     blur and sensor noise, on (H, W, 3) uint8."""
@@ -411,12 +446,14 @@ def photometric(rgb: np.ndarray, scene: Scene, rng: np.random.Generator) -> np.n
 
 @dataclass(frozen=True)
 class Instance:
-    """A body in a rendered frame: its id, kind and name (see Item), visible mask (H, W) bool."""
+    """A body in a rendered frame: its id, kind and name (see Item), visible mask (H, W) bool (a
+    compound's: the union of its parts')."""
 
     body: int
     kind: str
     name: str
     mask: np.ndarray
+    bodies: tuple[int, ...] = ()  # every body of the instance (a compound's parts); () = (body,)
 
     @property
     def area_px(self) -> int:
@@ -499,10 +536,13 @@ class CellStage:
         self.p.removeBody(body, physicsClientId=self.cid)
         return lo[:2] - base[:2], hi[:2] - base[:2]
 
-    def build(self, scene: Scene) -> list[int]:
-        """Create the scene's bodies (item order) and pose the arm; returns the body ids."""
+    def build(self, scene: Scene) -> list[tuple[int, ...]]:
+        """Create the scene's bodies (item order) and pose the arm; returns each item's body ids."""
         bodies = []
         for item in scene.items:
+            if item.parts:
+                bodies.append(self._build_compound(item))
+                continue
             cls = identity(item.kind, item.name)
             rgb = item.rgb if cls.shape != "mesh" else None
             body = create_body(self.world.sim, cls, item.size, cls.mass_kg[0], rgb, item.xy, self.belt_top_m,
@@ -514,11 +554,23 @@ class CellStage:
                 self.p.resetBasePositionAndOrientation(body, centre, quat, physicsClientId=self.cid)
             if item.tint and item.rgb is not None:
                 self.p.changeVisualShape(body, -1, rgbaColor=[*item.rgb, 1.0], physicsClientId=self.cid)
-            bodies.append(body)
+            bodies.append((body,))
         self.p.changeVisualShape(self.world.conveyor.body, -1, rgbaColor=[*scene.belt_rgb, 1.0],
                                  physicsClientId=self.cid)
         self._pose_arm(scene)
         return bodies
+
+    def _build_compound(self, item: Item) -> tuple[int, ...]:
+        c, s = math.cos(item.yaw_rad), math.sin(item.yaw_rad)
+        parts = []
+        for name, scale, dx, dy, yaw in item.parts:
+            cls = identity("generic", name)
+            xy = (item.xy[0] + c * dx - s * dy, item.xy[1] + s * dx + c * dy)
+            body = create_body(self.world.sim, cls, (scale,), cls.mass_kg[0], None, xy, self.belt_top_m,
+                               item.yaw_rad + yaw)
+            self.p.changeVisualShape(body, -1, rgbaColor=[*item.rgb, 1.0], physicsClientId=self.cid)
+            parts.append(body)
+        return tuple(parts)
 
     def _pose_arm(self, scene: Scene) -> None:
         from app.ik import ProductionSolver
@@ -550,9 +602,10 @@ class CellStage:
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(H, W, 4)[..., :3].copy()
         return rgb, np.asarray(seg, dtype=np.int32).reshape(H, W)
 
-    def clear(self, bodies: list[int]) -> None:
-        for body in bodies:
-            self.world.remove(body)
+    def clear(self, bodies: list[tuple[int, ...]]) -> None:
+        for group in bodies:
+            for body in group:
+                self.world.remove(body)
 
     def frame(self, scene: Scene, rng: np.random.Generator) -> RenderedFrame:
         """Build, render, post-process and clear one scene."""
@@ -563,7 +616,8 @@ class CellStage:
             render_s = time.perf_counter() - start
         finally:
             self.clear(bodies)
-        instances = tuple(Instance(b, item.kind, item.name, seg == b) for b, item in zip(bodies, scene.items))
+        instances = tuple(Instance(g[0], item.kind, item.name, np.isin(seg, g), g)
+                          for g, item in zip(bodies, scene.items))
         objects = [i for i in instances if i.kind != "distractor"]
         if len(objects) >= BLANK_FRAME_OBJECTS and not any(i.area_px for i in objects):
             raise RuntimeError(f"frame {scene.index}: none of its {len(objects)} objects was drawn; the renderer "

@@ -84,7 +84,7 @@ def test_masks_are_the_segmentation_buffers_visible_pixels(dataset):
                 assert len(anns) == len(kept)
                 for ann, inst in zip(anns, kept):
                     mask = decode_mask(ann["segmentation"])
-                    assert np.array_equal(mask, frame.segmentation == inst.body)
+                    assert np.array_equal(mask, np.isin(frame.segmentation, inst.bodies or (inst.body,)))
                     assert names[ann["category_id"]] == (GENERIC_CLASS if inst.kind == "generic" else inst.name)
                     assert ann["area"] == int(mask.sum()) >= MIN_VISIBLE_PX
                     assert ann.get("heldout", False) == (inst.kind == "heldout")

@@ -52,3 +52,20 @@ def test_low_objects_keep_the_fingertips_above_the_belt(rng):
 def test_bad_points_are_rejected(bad, message):
     with pytest.raises(ValueError, match=message):
         top_down_grasp(bad)
+
+
+def test_belt_points_around_the_object_change_neither_axes_nor_extents(rng):
+    """A learned mask spills a few pixels onto the belt around the object: those points lie at the
+    support's height and must not widen the extents or turn the jaws."""
+    centre = np.array([1.0, 0.0, 0.83])  # a 6 cm tall box standing on a belt at z = 0.80
+    yaw = -0.4
+    pts = _box_surface(rng, centre, (0.064, 0.051, 0.06), yaw=yaw)
+    angle = rng.uniform(-np.pi, np.pi, 3000)
+    radius = rng.uniform(0.045, 0.06, 3000)  # a ring 1-2.5 cm beyond the box's corners, elongated
+    ring = np.column_stack([centre[0] + 1.4 * radius * np.cos(angle), centre[1] + radius * np.sin(angle),
+                            np.full(3000, 0.80)])
+    g = top_down_grasp(np.vstack([pts, ring]))
+    assert g.width_m == pytest.approx(0.051, abs=3e-3) and g.length_m == pytest.approx(0.064, abs=3e-3)
+    local_y = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    assert abs(abs(g.T_base_tcp[:3, 1] @ local_y) - 1.0) < 1e-3
+    assert g.T_base_tcp[2, 3] >= 0.80 + 0.005  # the fingertip clamp still sees the belt
