@@ -10,7 +10,8 @@ Two evaluations of one split's predictions (docs/detector.md, "Metrics"):
   frames holding at least one held-out object; every category merged into one; ground truth =
   the held-out objects, with the seen objects as ignore regions, so the score says whether the
   model finds objects it has never seen, and pays for hallucinated ones, but not for also finding
-  the seen objects beside them.
+  the seen objects beside them. ``agnostic_mask_ap50_heldout_by_identity`` repeats AP50 for each
+  held-out identity alone (the other held-out objects become ignore regions too).
 
 Metrics that cannot be measured (no ground truth of that kind) are None.
 """
@@ -115,12 +116,23 @@ def split_metrics(gt: dict, results: list[dict], num_classes: int) -> dict:
     else:
         agnostic = {"ap": None, "ap50": None}
     heldout = [a for a in gt["annotations"] if a.get("heldout", False)]
+    by_identity = {}
+    names = {c["id"]: c["name"] for c in gt["categories"]}
+    for identity in sorted({names[a["category_id"]] for a in heldout}):
+        # The other held-out identities become ignore regions, like the seen objects.
+        only = {**gt, "annotations": [a if names[a["category_id"]] == identity or not a.get("heldout", False)
+                                      else {**a, "heldout": False} for a in gt["annotations"]]}
+        only_gt, only_frames = agnostic_heldout_ground_truth(only)
+        keep = set(only_frames)
+        by_identity[identity] = mask_ap(only_gt, [{**r, "category_id": 1} for r in results if r["image_id"] in keep],
+                                        only_frames)["ap50"]
     return {
         "mask_ap50": seen["ap50"],
         "mask_ap": seen["ap"],
         "mask_ap50_heldout_as_fp": strict["ap50"],
         "agnostic_mask_ap50_heldout": agnostic["ap50"],
         "agnostic_mask_ap_heldout": agnostic["ap"],
+        "agnostic_mask_ap50_heldout_by_identity": by_identity,
         "frames": len(gt["images"]),
         "objects_seen": len(gt["annotations"]) - len(heldout),
         "objects_heldout": len(heldout),

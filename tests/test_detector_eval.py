@@ -32,6 +32,8 @@ def test_ground_truth_as_predictions_scores_one(test_split):
     assert m["agnostic_mask_ap50_heldout"] == pytest.approx(1.0)
     assert m["agnostic_mask_ap_heldout"] == pytest.approx(1.0)
     assert m["frames"] == 4 and m["frames_heldout"] == 4 and m["objects_heldout"] == 4
+    assert m["agnostic_mask_ap50_heldout_by_identity"] and all(
+        v == pytest.approx(1.0) for v in m["agnostic_mask_ap50_heldout_by_identity"].values())
 
 
 def test_no_predictions_score_zero(test_split):
@@ -44,6 +46,7 @@ def test_seen_objects_only_finds_nothing_held_out(test_split):
     m = split_metrics(test_split, as_predictions(seen), num_classes=len(CLASSES))
     assert m["mask_ap50"] == pytest.approx(1.0)
     assert m["agnostic_mask_ap50_heldout"] == 0.0  # seen objects are ignore regions there, not hits
+    assert all(v == 0.0 for v in m["agnostic_mask_ap50_heldout_by_identity"].values())
 
 
 def test_detections_on_heldout_objects_are_ignored_for_seen_classes_only(test_split):
