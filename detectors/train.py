@@ -128,7 +128,7 @@ def init_from_weights(model: torch.nn.Module, classes: tuple[str, ...], path: Pa
         digest = hashlib.sha256(f.read()).hexdigest()
     card = read_card(path) or {}
     return {"file": _portable(path), "sha256": digest, "classes": list(old_classes), "grown_tensors": grown,
-            "card": {k: card.get(k) for k in ("data", "recipe", "metrics", "training", "hardware", "date")}}
+            "card": {k: card.get(k) for k in ("data", "recipe", "metrics", "training", "hardware", "date", "init")}}
 
 
 def warmup_cosine(total_iters: int, warmup_iters: int):
