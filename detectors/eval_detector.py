@@ -3,7 +3,9 @@
 Two passes over the split: the AP pass runs the network at the COCO evaluation setting (score
 threshold 0.05, up to box_detections_per_img detections); the timing pass runs
 MaskRCNNDetector.detect() as the application does (score threshold 0.5, input conversion and
-mask thresholding included), one frame at a time, and reports the median [ms].
+mask thresholding included), one frame at a time, and reports the median [ms]; the same
+detections say, per held-out identity, what each object was found as (``heldout_found_as``: the
+class of the detection with the best mask IoU >= 0.5, or "missed") and the resulting recall.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import torch
 
 from detectors.coco_dataset import CocoSegmentation
 from detectors.coco_eval import split_metrics
+from detectors.coco_format import decode_mask
 from detectors.engine import predict
 from detectors.predictor import MaskRCNNDetector
 from detectors.weights_file import read_card
@@ -62,13 +65,25 @@ def evaluate_detector(weights: str | Path, data: str | Path | None = None, split
     metrics = split_metrics(dataset.coco, results, num_classes=len(dataset.classes))
 
     times_ms, counts = [], []
+    names = {c["id"]: c["name"] for c in dataset.coco["categories"]}
+    heldout: dict[int, list[dict]] = {}
+    for ann in dataset.coco["annotations"]:
+        if ann.get("heldout", False):
+            heldout.setdefault(ann["image_id"], []).append(ann)
+    found_as: dict[str, dict[str, int]] = {}  # held-out identity -> the class it was found as (or "missed")
     for index in range(len(dataset)):
         rgb = dataset.read_rgb(index)
         t0 = time.perf_counter()
         found = detector.detect(rgb)
         times_ms.append((time.perf_counter() - t0) * 1000.0)
         counts.append(len(found))
+        for ann in heldout.get(dataset.images[index]["id"], []):
+            label = _best_match(decode_mask(ann["segmentation"]), found)
+            tally = found_as.setdefault(names[ann["category_id"]], {})
+            tally[label] = tally.get(label, 0) + 1
     metrics.update({
+        "heldout_found_as": found_as,
+        "heldout_recall50_by_identity": {k: 1.0 - v.get("missed", 0) / sum(v.values()) for k, v in found_as.items()},
         "inference_ms_median": statistics.median(times_ms) if times_ms else None,
         "inference_ms_p95": float(np.percentile(times_ms, 95)) if times_ms else None,
         "detections_per_frame_mean": float(np.mean(counts)) if counts else None,
@@ -77,6 +92,17 @@ def evaluate_detector(weights: str | Path, data: str | Path | None = None, split
         "torch_threads": torch.get_num_threads(), "input_size_hw": list(detector.input_size_hw),
     })
     return metrics
+
+
+def _best_match(mask: np.ndarray, detections, iou: float = 0.5) -> str:
+    """The class of the deployed detection that best overlaps ``mask`` at IoU >= ``iou``, else "missed"."""
+    best, label = iou, "missed"
+    for d in detections:
+        union = np.logical_or(mask, d.mask).sum()
+        overlap = np.logical_and(mask, d.mask).sum() / union if union else 0.0
+        if overlap >= best:
+            best, label = overlap, d.class_name
+    return label
 
 
 def target_lines(metrics: dict) -> list[str]:

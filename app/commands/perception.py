@@ -102,6 +102,10 @@ def run_eval_detector(args) -> int:
                 "detections_per_frame_mean"):
         v = m[key]
         print(f"  {key:28s} {'-' if v is None else f'{v:8.3f}'}")
+    for name, tally in m["heldout_found_as"].items():
+        ap50 = m["agnostic_mask_ap50_heldout_by_identity"].get(name)
+        print(f"  held-out {name}: agnostic AP50 {'-' if ap50 is None else f'{ap50:.3f}'}, recall@0.5 "
+              f"{m['heldout_recall50_by_identity'][name]:.3f}, found as {tally}")
     print(f"targets (issue 5), timing on {m['device']} with {m['torch_threads']} threads:")
     for line in target_lines(m):
         print(line)
