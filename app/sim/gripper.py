@@ -29,6 +29,10 @@ CLOSED_EMPTY_M = 0.002  # finger opening below which a closed gripper holds noth
 PAD_STIFFNESS_N_PER_M = 1e6
 PAD_DAMPING_N_S_PER_M = 2e3
 SETTLED_SPEED_MPS = 1e-3
+# Torsional friction of the pads, about the closing axis: what keeps an object gripped off its
+# centre of mass from pivoting between the jaws during the carry (then wedging them at release).
+# The URDF's 0.1 let boxes gripped 5-12 mm off-centre (depth noise) pivot; 0.5 halved those drops.
+PAD_SPINNING_FRICTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -54,7 +58,7 @@ class Gripper:
         p = sim.p
         for link in self.fingers:
             p.changeDynamics(body, link, contactStiffness=PAD_STIFFNESS_N_PER_M, contactDamping=PAD_DAMPING_N_S_PER_M,
-                             frictionAnchor=1, physicsClientId=sim.id)
+                             frictionAnchor=1, spinningFriction=PAD_SPINNING_FRICTION, physicsClientId=sim.id)
         gear = p.createConstraint(body, self.fingers[0], body, self.fingers[1], p.JOINT_GEAR, [0, 1, 0],
                                   [0, 0, 0], [0, 0, 0], physicsClientId=sim.id)
         p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=sim.id)
