@@ -36,6 +36,7 @@ from app.sim.config import ArmConfig, BeltConfig, BinLayout, CameraConfig, CellC
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.objects import SpawnSchedule, plan_spawns
 from app.sim.world import World
+from app.spatial import rot_z
 from pipelines.metrics import PickRecord, episode_totals, pick_dict, write_json
 from pipelines.scenario import Scenario
 
@@ -442,8 +443,7 @@ class Episode:
         options, candidates = [], []
         for turn in turns:
             Tg = T.copy()
-            c, s_ = np.cos(turn), np.sin(turn)
-            Tg[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ T[:3, :3]
+            Tg[:3, :3] = rot_z(turn) @ T[:3, :3]
             Ta = Tg.copy()  # the finger tips approach_height_m above the object's top
             Ta[2, 3] = T_ready_above[2, 3]
             dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0])) - yaw_ready
@@ -473,9 +473,8 @@ class Episode:
         ik_a, q = None, np.asarray(q_ready, dtype=float)
         if continuation:
             for yaw in np.linspace(0.0, dyaw, 1 + max(1, int(np.ceil(abs(dyaw) / YAW_STEP_RAD))))[1:]:
-                c, s_ = np.cos(yaw), np.sin(yaw)
                 Tk = T_ready_above.copy()
-                Tk[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ T_ready_above[:3, :3]
+                Tk[:3, :3] = rot_z(yaw) @ T_ready_above[:3, :3]
                 ik_a = arm.solver.solve(Tk, q)
                 rec.ik_iterations += int(ik_a.iterations)
                 if not ik_a.success or np.max(np.abs(ik_a.q - q)) > 4 * YAW_STEP_RAD:
@@ -672,9 +671,8 @@ class Episode:
         turn = (np.arctan2(drop[1] - axis_xy[1], drop[0] - axis_xy[0])
                 - np.arctan2(T_now[1, 3] - axis_xy[1], T_now[0, 3] - axis_xy[0]))
         turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
-        c, s_ = np.cos(turn), np.sin(turn)
         T_goal = np.eye(4)
-        T_goal[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ T_now[:3, :3]
+        T_goal[:3, :3] = rot_z(turn) @ T_now[:3, :3]
         T_goal[:3, 3] = drop
         seeds = []
         for k in (0.0, -2 * np.pi, 2 * np.pi):  # axis 1 may have to go the long way round its limits
