@@ -168,11 +168,8 @@ class BeltCell(World):
         height is NaN when the body is not above the belt's footprint."""
         position = self.object_pose(body)[:3, 3]
         rel = position - self.conveyor.pick_point
-        across = float(rel @ self.conveyor.lateral)
         along = float(rel @ self.conveyor.direction)
-        c = self.conveyor.config
-        over = abs(across) <= c.width_m / 2 and abs(along + c.pick_offset_m) <= c.length_m / 2
-        return along, float(rel[2]) if over else float("nan")
+        return along, float(rel[2]) if self.conveyor.over(position) else float("nan")
 
     def on_belt(self) -> list[int]:
         """Unclaimed objects resting on the belt, in body order."""
@@ -451,8 +448,8 @@ class Episode:
             candidates.append((turn, Tg, Ta, dyaw))
         for continuation in (True, False):
             for turn, Tg, Ta, dyaw in candidates:
-                self._grasp_option(world, ready.q, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec, options,
-                                   continuation)
+                self._grasp_option(world, q_ref, ready.q, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec,
+                                   options, continuation)
             if options:
                 break
         if not options:
@@ -462,15 +459,14 @@ class Episode:
         rec.grasp_width_m = float(width)
         return Tg, Ta, ik.q
 
-    def _grasp_option(self, world: BeltCell, q_ready, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec, options,
-                      continuation: bool) -> None:
+    def _grasp_option(self, world: BeltCell, q_ref, q_ready, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec,
+                      options, continuation: bool) -> None:
         """Solve one jaw direction (see _plan_grasp) and append it to ``options`` when it works.
         Without ``continuation`` (the fallback when no direction works along the home branch),
         the turned pose is solved straight from the home branch above the object; the carry then
         stays on whatever branch that reaches (it turns about axis 1, see _carry_goal)."""
         arm = world.arm
-        q_ref = np.array(world.config.arm.home_q)
-        ik_a, q = None, np.asarray(q_ready, dtype=float)
+        q = np.asarray(q_ready, dtype=float)
         if continuation:
             for yaw in np.linspace(0.0, dyaw, 1 + max(1, int(np.ceil(abs(dyaw) / YAW_STEP_RAD))))[1:]:
                 Tk = T_ready_above.copy()
@@ -633,16 +629,10 @@ class Episode:
 
         arm = world.arm
         q0, q1 = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
-        belt = world.conveyor
-        c = belt.config
-        s_clear = 0.0
         for s in np.linspace(0.0, 1.0, 97):
             q = q0.copy()
             q[0] += s * (q1[0] - q0[0])
-            rel = world.chain.forward(q)[:3, 3] - belt.pick_point
-            over = (abs(float(rel @ belt.lateral)) <= c.width_m / 2 + CARRY_BELT_MARGIN_M
-                    and abs(float(rel @ belt.direction) + c.pick_offset_m) <= c.length_m / 2 + CARRY_BELT_MARGIN_M)
-            if not over:
+            if not world.conveyor.over(world.chain.forward(q)[:3, 3], CARRY_BELT_MARGIN_M):
                 s_clear = float(s)
                 break
         else:
@@ -660,9 +650,9 @@ class Episode:
         so the wrist hardly moves), then moved over the bin at that height and down to the drop
         point in CARRY_IK_STEP_M steps, each solve seeded from the last; where the branch cannot go
         down all the way (the wrist meets a limit), it releases from the lowest point it reached
-        over the bin. Solving the drop pose from the lifted joints alone (or from
-        the turned joints in one go) reached other branches (wrist turns of up to 4.6 rad: objects flung
-        out of the fingers, and 1.8-2.0 s carries)."""
+        over the bin. Solving the drop pose from the lifted joints alone (or from the turned joints
+        in one go) reached other branches (wrist turns of up to 4.6 rad: objects flung out of the
+        fingers, and 1.8-2.0 s carries)."""
         arm = world.arm
         q_now = arm.target.copy()
         frames, T_now = world.chain.joint_frames(q_now)

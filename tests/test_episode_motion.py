@@ -67,14 +67,9 @@ def test_the_carry_keeps_the_object_lifted_over_the_belt(cell, bin_index):
     np.testing.assert_allclose(world.chain.forward(q_drop)[:3, 3], drop, atol=1e-6)
     path = episode._carry_path(world, lifted.q, q_drop)
     np.testing.assert_allclose(path.positions[-1], q_drop, atol=1e-12)
-    belt = world.conveyor
-    c = belt.config
     for q in path.positions[::4]:
         p = world.chain.forward(q)[:3, 3]
-        rel = p - belt.pick_point
-        over = (abs(float(rel @ belt.lateral)) <= c.width_m / 2 + CARRY_BELT_MARGIN_M
-                and abs(float(rel @ belt.direction)) <= c.length_m / 2 + CARRY_BELT_MARGIN_M)
-        if over:
+        if world.conveyor.over(p, CARRY_BELT_MARGIN_M):
             assert p[2] >= T_lift[2, 3] - 0.01
     # Only axis 1 sets the pace: no axis beyond its speed limit.
     assert np.all(np.abs(path.velocities) <= world.arm.velocity_limits * (1 + 1e-9))

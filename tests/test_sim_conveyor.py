@@ -52,3 +52,13 @@ def test_the_belt_never_moves_the_robot():
         assert world.conveyor.body in touching
         world.step(240)
         assert np.allclose(world.sim.link_pose(world.robot, -1), np.eye(4), atol=1e-9)
+
+
+def test_over_is_the_belt_footprint_grown_by_the_margin():
+    with World(CellConfig(bins=None), rng=np.random.default_rng(0)) as world:
+        belt = world.conveyor
+        half = belt.config.width_m / 2
+        assert belt.over(belt.pick_point) and belt.over(belt.point(0.0, 0.99 * half, 0.5))
+        assert not belt.over(belt.point(0.0, 1.01 * half))
+        assert belt.over(belt.point(0.0, half + 0.09), margin_m=0.1)
+        assert not belt.over(belt.point(belt.config.length_m / 2 + 0.01))

@@ -73,6 +73,13 @@ class Conveyor:
     def pick_point(self) -> np.ndarray:
         return self.point(self.config.pick_offset_m)
 
+    def over(self, point, margin_m: float = 0.0) -> bool:
+        """Whether ``point`` (3,) [m] lies above the belt's footprint grown by ``margin_m`` on every side."""
+        rel = np.asarray(point, dtype=float) - self.pick_point
+        c = self.config
+        return (abs(float(rel @ self.lateral)) <= c.width_m / 2 + margin_m
+                and abs(float(rel @ self.direction) + c.pick_offset_m) <= c.length_m / 2 + margin_m)
+
     def carried_bodies(self) -> list[int]:
         """Bodies touching the belt's top, in id order (deterministic)."""
         contacts = self.sim.p.getContactPoints(bodyA=self.body, physicsClientId=self.sim.id)
