@@ -123,7 +123,14 @@ class Randomisation:
     "other", any colour); with ``compound_probability`` such an object is a compound of
     ``compound_parts`` smaller blobs (largest side ``compound_part_side_m``) within
     ``compound_spread_m`` of its centre, one instance (irregular, many-lobed shapes like the
-    held-out teddy's, which single convex blobs are not); each placed touching an earlier one
+    held-out teddy's, which single convex blobs are not); with ``limbed_probability`` it is a
+    procedural body (upright cylinder, box or sphere, ``limbed_body_m``) with ``limbed_parts``
+    appendages of one colour: handles (half loops of thin rods, ``limbed_handle_m``: loop radius
+    and rod radius) and limbs or knobs (capsules ``limbed_limb_m``: radius, length; spheres)
+    sticking out of it, one instance (thin attachments belong to the object they touch, as a
+    mug's handle or a teddy's arm do); ``generic_distractors`` more distractors in those frames
+    (what a flat tile or a loose stick is not, against the "any shape" of the generic class);
+    each placed touching an earlier one
     with ``touching_probability`` (gap ``touching_gap_m``), else anywhere free in the zone;
     cylinders lie on their side with ``lying_probability``; colours come from the class' range, except with
     ``beyond_colour_probability`` (primitives: any colour; meshes: a tint over their texture);
@@ -142,10 +149,16 @@ class Randomisation:
     objects: tuple[int, int] = (0, 10)
     heldout_objects: tuple[int, int] = (1, 3)
     generic_objects: tuple[int, int] = (0, 3)
-    compound_probability: float = 0.5
+    compound_probability: float = 0.35
     compound_parts: tuple[int, int] = (2, 4)
     compound_part_side_m: tuple[float, float] = (0.025, 0.06)
     compound_spread_m: float = 0.03
+    limbed_probability: float = 0.35
+    limbed_parts: tuple[int, int] = (1, 4)
+    limbed_body_m: tuple[float, float] = (0.03, 0.08)
+    limbed_handle_m: tuple[float, float, float, float] = (0.012, 0.028, 0.0025, 0.006)
+    limbed_limb_m: tuple[float, float, float, float] = (0.006, 0.016, 0.012, 0.045)
+    generic_distractors: tuple[int, int] = (0, 2)
     touching_probability: float = 0.35
     touching_gap_m: tuple[float, float] = (0.0, 0.003)
     lying_probability: float = 0.25
@@ -229,12 +242,26 @@ class DatasetConfig:
 
 
 @dataclass(frozen=True)
+class Part:
+    """One primitive of a procedural (limbed) object, in the object's frame (origin on the belt top
+    under its centre, z up): shape "box" (size: full x, y, z), "cylinder" or "capsule" (radius,
+    length; axis along the part's z) or "sphere" (radius); position (3,) [m] of its centre;
+    quat (x, y, z, w) of its orientation."""
+
+    shape: str
+    size: tuple[float, ...]
+    position: tuple[float, float, float]
+    quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
 class Item:
     """One body to place. kind: "object" (a cell class), "heldout", "generic" (a blob, class
     "other") or "distractor"; name: the class or identity (blobs: "blob017"); size: as ObjectClass
     says; rgb: colour (None: a mesh's own) and ``tint``: whether to apply it to a mesh; xy (2,) [m];
     yaw [rad]; lying: on its side (cylinders); parts: a compound's blobs (kind "generic", name
-    "compound"), each (blob name, scale, dx, dy, yaw) in the item's frame [m, rad]."""
+    "compound"), each (blob name, scale, dx, dy, yaw) in the item's frame [m, rad]; primitives: a
+    limbed object's parts (kind "generic", name "limbed")."""
 
     kind: str
     name: str
@@ -245,6 +272,7 @@ class Item:
     yaw_rad: float
     lying: bool
     parts: tuple[tuple[str, float, float, float, float], ...] = ()
+    primitives: tuple[Part, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -343,15 +371,20 @@ def draw_scene(rng: np.random.Generator, index: int, split: str, classes: tuple[
     layout = Layout(zone, margin_m=0.004)
     items: list[Item] = []
     for kind in kinds:
-        if kind == "generic" and rng.uniform() < r.compound_probability:
-            parts, local = _compound(rng, r)
+        variant = rng.uniform() if kind == "generic" else 1.0
+        if variant < r.compound_probability + r.limbed_probability:
+            if variant < r.compound_probability:
+                name, (parts, local), primitives = "compound", _compound(rng, r), ()
+            else:
+                name, parts, (primitives, local) = "limbed", (), _limbed(rng, r)
             rgb = tuple(float(v) for v in rng.uniform(0.03, 1.0, size=3))
             yaw = float(rng.uniform(-np.pi, np.pi))
             xy = layout.place_touching(local, yaw, rng, r.touching_gap_m) \
                 if rng.uniform() < r.touching_probability else None
             xy = layout.place_free(local, yaw, rng) if xy is None else xy
             if xy is not None:
-                items.append(Item(kind, "compound", (1.0,), rgb, True, (float(xy[0]), float(xy[1])), yaw, False, parts))
+                items.append(Item(kind, name, (1.0,), rgb, True, (float(xy[0]), float(xy[1])), yaw, False, parts,
+                                  primitives))
             continue
         if kind == "generic":
             pool = usable_blobs()
@@ -376,7 +409,10 @@ def draw_scene(rng: np.random.Generator, index: int, split: str, classes: tuple[
             xy = layout.place_free(local, yaw, rng)
         if xy is not None:
             items.append(Item(kind, name, size, rgb, tint, (float(xy[0]), float(xy[1])), yaw, lying))
-    for _ in range(int(rng.integers(r.distractors[0], r.distractors[1] + 1))):
+    distractors = int(rng.integers(r.distractors[0], r.distractors[1] + 1))
+    if generic and split != "test":
+        distractors += int(rng.integers(r.generic_distractors[0], r.generic_distractors[1] + 1))
+    for _ in range(distractors):
         name = tuple(DISTRACTORS)[int(rng.integers(len(DISTRACTORS)))]
         cls = DISTRACTORS[name]
         size = tuple(float(v) for v in rng.uniform(cls.size_low, cls.size_high))
@@ -420,6 +456,77 @@ def _compound(rng: np.random.Generator, r: Randomisation):
         dx, dy = radius * math.cos(angle), radius * math.sin(angle)
         parts.append((f"blob{index:03d}", scale, dx, dy, float(rng.uniform(-np.pi, np.pi))))
         reach = max(reach, math.hypot(dx, dy) + scale * float(np.max(np.abs(np.concatenate([lo[:2], hi[:2]])))))
+    return tuple(parts), circle_footprint(reach)
+
+
+def _along(direction) -> tuple[float, float, float, float]:
+    """The quaternion (x, y, z, w) turning +z onto ``direction`` (3,)."""
+    from scipy.spatial.transform import Rotation
+
+    d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    axis = np.cross([0.0, 0.0, 1.0], d)
+    s = float(np.linalg.norm(axis))
+    angle = math.atan2(s, float(d[2]))
+    rotvec = axis / s * angle if s > 1e-9 else (np.array([math.pi, 0.0, 0.0]) if d[2] < 0 else np.zeros(3))
+    return tuple(float(v) for v in Rotation.from_rotvec(rotvec).as_quat())
+
+
+def _limbed(rng: np.random.Generator, r: Randomisation):
+    """Parts of one limbed object (a body and its appendages, see Randomisation) and its footprint (a disc)."""
+    size = float(rng.uniform(*r.limbed_body_m))
+    body_shape = ("cylinder", "box", "sphere")[int(rng.integers(3))]
+    if body_shape == "cylinder":
+        radius, height = size / 2, float(rng.uniform(0.7, 1.5)) * size
+        body, reach = Part("cylinder", (radius, height), (0.0, 0.0, height / 2)), radius
+    elif body_shape == "box":
+        sides = tuple(float(v) for v in size * rng.uniform(0.6, 1.0, size=3))
+        radius, height = min(sides[:2]) / 2, sides[2]  # radius: where appendages start
+        body, reach = Part("box", sides, (0.0, 0.0, height / 2)), math.hypot(sides[0], sides[1]) / 2
+    else:
+        radius, height = size / 2, size
+        body, reach = Part("sphere", (radius,), (0.0, 0.0, radius)), radius
+    parts = [body]
+
+    def wall(z: float) -> float:
+        """The body's horizontal reach at height z (a sphere narrows towards its poles)."""
+        return math.sqrt(max(radius**2 - (z - radius) ** 2, 0.0)) if body_shape == "sphere" else radius
+
+    h_lo, h_hi, t_lo, t_hi = r.limbed_handle_m
+    l_lo, l_hi, len_lo, len_hi = r.limbed_limb_m
+    for _ in range(int(rng.integers(r.limbed_parts[0], r.limbed_parts[1] + 1))):
+        azimuth = float(rng.uniform(-np.pi, np.pi))
+        out = np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
+        kinds = ("limb", "knob") if body_shape == "sphere" else ("handle", "limb", "knob")  # handles need a wall
+        kind = kinds[int(rng.integers(len(kinds)))]
+        if kind == "handle":  # a half loop of rods in the vertical plane through ``out``, ends on the body
+            loop, rod = float(rng.uniform(h_lo, h_hi)), float(rng.uniform(t_lo, t_hi))
+            loop = min(loop, 0.45 * height)
+            centre = out * (radius * 0.9) + [0.0, 0.0, float(rng.uniform(loop + rod, max(loop + rod, height - loop)))]
+            angles = np.linspace(-np.pi / 2, np.pi / 2, 7)
+            points = [centre + loop * (math.cos(a) * out + math.sin(a) * np.array([0.0, 0.0, 1.0])) for a in angles]
+            for a, b in zip(points[:-1], points[1:]):
+                parts.append(Part("capsule", (rod, float(np.linalg.norm(b - a))), tuple(float(v) for v in (a + b) / 2),
+                                  _along(b - a)))
+            reach = max(reach, radius * 0.9 + loop + rod)
+        elif kind == "limb":  # a capsule from the body's surface, outwards, tilted up or down
+            limb_r, length = float(rng.uniform(l_lo, l_hi)), float(rng.uniform(len_lo, len_hi))
+            tilt = math.radians(float(rng.uniform(-30.0, 45.0)))
+            direction = math.cos(tilt) * out + [0.0, 0.0, math.sin(tilt)]
+            z = float(rng.uniform(0.2, 0.9)) * height
+            root = out * wall(z) * 0.8 + [0.0, 0.0, z]
+            centre = root + direction * length / 2
+            centre[2] = max(centre[2], limb_r + abs(direction[2]) * length / 2)  # not through the belt
+            parts.append(Part("capsule", (limb_r, length), tuple(float(v) for v in centre), _along(direction)))
+            reach = max(reach, float(np.hypot(*centre[:2])) + length / 2 + limb_r)
+        else:  # a knob on top or on the side (a head, an ear, a lid's grip)
+            knob = float(rng.uniform(0.3, 0.7)) * radius
+            if rng.uniform() < 0.5:  # on top, off the axis a little
+                centre = out * radius * 0.4 + [0.0, 0.0, height + 0.6 * knob]
+            else:
+                z = float(rng.uniform(knob, max(knob, height)))
+                centre = out * (wall(z) + 0.5 * knob) + [0.0, 0.0, z]
+            parts.append(Part("sphere", (knob,), tuple(float(v) for v in centre)))
+            reach = max(reach, float(np.hypot(*centre[:2])) + knob)
     return tuple(parts), circle_footprint(reach)
 
 
@@ -543,6 +650,9 @@ class CellStage:
             if item.parts:
                 bodies.append(self._build_compound(item))
                 continue
+            if item.primitives:
+                bodies.append(self._build_limbed(item))
+                continue
             cls = identity(item.kind, item.name)
             rgb = item.rgb if cls.shape != "mesh" else None
             body = create_body(self.world.sim, cls, item.size, cls.mass_kg[0], rgb, item.xy, self.belt_top_m,
@@ -570,6 +680,27 @@ class CellStage:
                                item.yaw_rad + yaw)
             self.p.changeVisualShape(body, -1, rgbaColor=[*item.rgb, 1.0], physicsClientId=self.cid)
             parts.append(body)
+        return tuple(parts)
+
+    def _build_limbed(self, item: Item) -> tuple[int, ...]:
+        """A limbed object's primitives as static bodies (frames are rendered, not simulated)."""
+        p, cid = self.p, self.cid
+        turn = p.getQuaternionFromEuler([0.0, 0.0, item.yaw_rad])
+        rgba = [*item.rgb, 1.0]
+        parts = []
+        for part in item.primitives:
+            if part.shape == "box":
+                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[v / 2 for v in part.size], rgbaColor=rgba,
+                                          physicsClientId=cid)
+            elif part.shape == "sphere":
+                vis = p.createVisualShape(p.GEOM_SPHERE, radius=part.size[0], rgbaColor=rgba, physicsClientId=cid)
+            else:
+                geom = p.GEOM_CYLINDER if part.shape == "cylinder" else p.GEOM_CAPSULE
+                vis = p.createVisualShape(geom, radius=part.size[0], length=part.size[1], rgbaColor=rgba,
+                                          physicsClientId=cid)
+            position, orientation = p.multiplyTransforms([item.xy[0], item.xy[1], self.belt_top_m], turn,
+                                                         part.position, part.quat)
+            parts.append(p.createMultiBody(0.0, -1, vis, position, orientation, physicsClientId=cid))
         return tuple(parts)
 
     def _pose_arm(self, scene: Scene) -> None:

@@ -16,8 +16,11 @@ from pipelines.dataset import (
     MIN_VISIBLE_PX,
     CellStage,
     DatasetConfig,
+    Randomisation,
     blob_class,
     blob_extent,
+    draw_scene,
+    frame_rng,
     generate_dataset,
     render_frame,
     usable_blobs,
@@ -191,3 +194,41 @@ def test_usable_blobs_exclude_broken_meshes():
         side = float(np.max(hi - lo))
         cls = blob_class(index)
         assert cls.size_low[0] * side == pytest.approx(0.04) and cls.size_high[0] * side == pytest.approx(0.10)
+
+
+def test_limbed_objects_are_one_connected_instance_of_all_their_parts():
+    import cv2
+
+    only = Randomisation(objects=(0, 0), generic_objects=(3, 3), compound_probability=0.0, limbed_probability=1.0,
+                         distractors=(0, 0), generic_distractors=(0, 0), arm_probability=0.0)
+    seen = 0
+    with World(CellConfig(), rng=np.random.default_rng(0)) as world:
+        stage = CellStage(world, randomisation=only)
+        for index in range(4):
+            frame = render_frame(stage, SEED, index, "train", CellConfig().classes, only, generic=True)
+            for item, inst in zip(frame.scene.items, frame.instances):
+                assert item.name == "limbed" and len(inst.bodies) == len(item.primitives) >= 2
+                if inst.area_px < 200:  # at the edge of the view
+                    continue
+                # appendages touch their body: the mask is one piece (but for a pixel or two of a
+                # rod seen edge-on)
+                _, labels, stats, _ = cv2.connectedComponentsWithStats(inst.mask.astype(np.uint8), connectivity=8)
+                assert stats[1:, cv2.CC_STAT_AREA].max() >= 0.97 * inst.area_px
+                seen += 1
+    assert seen >= 6
+
+
+def test_test_split_frames_ignore_the_generic_settings():
+    """Held-out metrics stay comparable across generator versions: what a test frame holds does
+    not depend on the train-only generic objects, compounds, limbed objects or their distractors."""
+    zone = PickZone((1.6, 0.0), (0.0, 1.0), 0.3, 0.2)
+    bounds = {"duck": (np.array([-0.03, -0.03]), np.array([0.03, 0.03])),
+              "mug": (np.array([-0.04, -0.04]), np.array([0.05, 0.04])),
+              "lego": (np.array([-0.01, -0.01]), np.array([0.01, 0.01])),
+              "teddy": (np.array([-0.04, -0.03]), np.array([0.04, 0.03]))}
+    other = Randomisation(generic_objects=(2, 5), compound_probability=0.1, limbed_probability=0.8,
+                          generic_distractors=(3, 4))
+    for index in range(20):
+        a, b = (draw_scene(frame_rng(SEED, index), index, "test", CellConfig().classes, zone, np.eye(4), bounds, r,
+                           generic=True) for r in (Randomisation(), other))
+        assert a.items == b.items and a.light_direction == b.light_direction
