@@ -11,7 +11,12 @@ Two evaluations of one split's predictions (docs/detector.md, "Metrics"):
   the held-out objects, with the seen objects as ignore regions, so the score says whether the
   model finds objects it has never seen, and pays for hallucinated ones, but not for also finding
   the seen objects beside them. ``agnostic_mask_ap50_heldout_by_identity`` repeats AP50 for each
-  held-out identity alone (the other held-out objects become ignore regions too).
+  held-out identity alone (the other held-out objects become ignore regions too). These score the
+  detector's class-agnostic output, its "objectness" detections (detectors.model), when given;
+  the ``*_class_scores`` keys score the per-class detections with their labels merged instead
+  (one detection per class a region clears the threshold in, scored by that class' probability).
+  ``objectness_mask_ap50`` / ``objectness_mask_ap`` are the seen-class metrics of the objectness
+  detections (one label each).
 
 Metrics that cannot be measured (no ground truth of that kind) are None.
 """
@@ -104,21 +109,17 @@ def agnostic_heldout_ground_truth(gt: dict) -> tuple[dict, list[int]]:
     return {"images": images, "categories": [{"id": 1, "name": "object"}], "annotations": anns}, frames
 
 
-def split_metrics(gt: dict, results: list[dict], num_classes: int) -> dict:
-    """All of the split's mask metrics (see the module docstring) from its COCO dict and result records."""
-    seen_results = [r for r in results if 1 <= r["category_id"] <= num_classes]
-    seen = mask_ap(seen_class_ground_truth(gt, num_classes), seen_results)
-    strict = mask_ap(seen_class_ground_truth(gt, num_classes, heldout_ignored=False), results)
+def _agnostic(gt: dict, results: list[dict]) -> dict:
+    """Held-out class-agnostic AP (all frames with a held-out object, and per identity)."""
     agnostic_gt, frames = agnostic_heldout_ground_truth(gt)
     if frames:
         keep = set(frames)
         agnostic = mask_ap(agnostic_gt, [{**r, "category_id": 1} for r in results if r["image_id"] in keep], frames)
     else:
         agnostic = {"ap": None, "ap50": None}
-    heldout = [a for a in gt["annotations"] if a.get("heldout", False)]
     by_identity = {}
     names = {c["id"]: c["name"] for c in gt["categories"]}
-    for identity in sorted({names[a["category_id"]] for a in heldout}):
+    for identity in sorted({names[a["category_id"]] for a in gt["annotations"] if a.get("heldout", False)}):
         # The other held-out identities become ignore regions, like the seen objects.
         only = {**gt, "annotations": [a if names[a["category_id"]] == identity or not a.get("heldout", False)
                                       else {**a, "heldout": False} for a in gt["annotations"]]}
@@ -126,15 +127,39 @@ def split_metrics(gt: dict, results: list[dict], num_classes: int) -> dict:
         keep = set(only_frames)
         by_identity[identity] = mask_ap(only_gt, [{**r, "category_id": 1} for r in results if r["image_id"] in keep],
                                         only_frames)["ap50"]
-    return {
+    return {"ap50": agnostic["ap50"], "ap": agnostic["ap"], "by_identity": by_identity, "frames": len(frames)}
+
+
+def split_metrics(gt: dict, results: list[dict], num_classes: int,
+                  objectness_results: list[dict] | None = None) -> dict:
+    """All of the split's mask metrics (see the module docstring) from its COCO dict and result
+    records: ``results`` the per-class detections, ``objectness_results`` the class-agnostic ones
+    (None: the held-out metrics score ``results``)."""
+    seen_results = [r for r in results if 1 <= r["category_id"] <= num_classes]
+    seen = mask_ap(seen_class_ground_truth(gt, num_classes), seen_results)
+    strict = mask_ap(seen_class_ground_truth(gt, num_classes, heldout_ignored=False), results)
+    by_class = _agnostic(gt, results)
+    agnostic = by_class if objectness_results is None else _agnostic(gt, objectness_results)
+    heldout = [a for a in gt["annotations"] if a.get("heldout", False)]
+    metrics = {
         "mask_ap50": seen["ap50"],
         "mask_ap": seen["ap"],
         "mask_ap50_heldout_as_fp": strict["ap50"],
         "agnostic_mask_ap50_heldout": agnostic["ap50"],
         "agnostic_mask_ap_heldout": agnostic["ap"],
-        "agnostic_mask_ap50_heldout_by_identity": by_identity,
+        "agnostic_mask_ap50_heldout_by_identity": agnostic["by_identity"],
+        "agnostic_scoring": "class" if objectness_results is None else "objectness",
+        "agnostic_mask_ap50_heldout_class_scores": by_class["ap50"],
+        "agnostic_mask_ap_heldout_class_scores": by_class["ap"],
+        "agnostic_mask_ap50_heldout_by_identity_class_scores": by_class["by_identity"],
         "frames": len(gt["images"]),
         "objects_seen": len(gt["annotations"]) - len(heldout),
         "objects_heldout": len(heldout),
-        "frames_heldout": len(frames),
+        "frames_heldout": by_class["frames"],
     }
+    if objectness_results is not None:
+        seen_objectness = mask_ap(seen_class_ground_truth(gt, num_classes),
+                                  [r for r in objectness_results if 1 <= r["category_id"] <= num_classes])
+        metrics["objectness_mask_ap50"] = seen_objectness["ap50"]
+        metrics["objectness_mask_ap"] = seen_objectness["ap"]
+    return metrics

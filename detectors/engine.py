@@ -10,6 +10,7 @@ import torch
 from tqdm import tqdm
 
 from detectors.coco_eval import prediction_records, split_metrics
+from detectors.model import set_scoring
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -84,9 +85,25 @@ def predict(model, dataset, device, mask_threshold: float = 0.5, progress: bool 
     return results, times_ms
 
 
+def predict_both(model, dataset, device, mask_threshold: float = 0.5, progress: bool = False,
+                 desc: str = "eval") -> tuple[list[dict], list[dict], list[float]]:
+    """The per-class and the objectness detections of every frame (detectors.model.set_scoring),
+    and the per-class pass's model time per frame [ms]; the model is left scoring as it was."""
+    was = getattr(model.roi_heads, "scoring", "class")
+    try:
+        set_scoring(model, "class")
+        results, times_ms = predict(model, dataset, device, mask_threshold, progress, desc)
+        set_scoring(model, "objectness")
+        objectness, _ = predict(model, dataset, device, mask_threshold, progress, desc + " (objectness)")
+    finally:
+        set_scoring(model, was)
+    return results, objectness, times_ms
+
+
 def evaluate(model, dataset, device, progress: bool = False, desc: str = "eval") -> dict:
-    """Mask metrics of ``model`` on a CocoSegmentation split (detectors.coco_eval) plus model time per frame."""
-    results, times_ms = predict(model, dataset, device, progress=progress, desc=desc)
-    metrics = split_metrics(dataset.coco, results, num_classes=len(dataset.classes))
+    """Mask metrics of ``model`` on a CocoSegmentation split (detectors.coco_eval: seen classes from
+    the per-class detections, held-out objects from the objectness ones) plus model time per frame."""
+    results, objectness, times_ms = predict_both(model, dataset, device, progress=progress, desc=desc)
+    metrics = split_metrics(dataset.coco, results, num_classes=len(dataset.classes), objectness_results=objectness)
     metrics["model_ms_median"] = float(np.median(times_ms)) if times_ms else None
     return metrics

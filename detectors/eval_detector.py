@@ -1,7 +1,9 @@
 """``graspdemo eval-detector``: shipped weights on a dataset split, COCO mask AP and CPU time per frame.
 
 Two passes over the split: the AP pass runs the network at the COCO evaluation setting (score
-threshold 0.05, up to box_detections_per_img detections); the timing pass runs
+threshold 0.05, up to box_detections_per_img detections), once per scoring (per-class detections
+for the seen-class metrics, objectness detections for the held-out class-agnostic ones: see
+detectors.model and detectors.coco_eval); the timing pass runs
 MaskRCNNDetector.detect() as the application does (score threshold 0.5, input conversion and
 mask thresholding included), one frame at a time, and reports the median [ms]; the same
 detections say, per held-out identity, what each object was found as (``heldout_found_as``: the
@@ -20,7 +22,7 @@ import torch
 from detectors.coco_dataset import CocoSegmentation
 from detectors.coco_eval import split_metrics
 from detectors.coco_format import decode_mask
-from detectors.engine import predict
+from detectors.engine import predict_both
 from detectors.predictor import MaskRCNNDetector
 from detectors.weights_file import read_card
 
@@ -58,11 +60,11 @@ def evaluate_detector(weights: str | Path, data: str | Path | None = None, split
     deployed = detector.model.roi_heads.score_thresh
     detector.model.roi_heads.score_thresh = EVAL_SCORE_THRESHOLD
     try:
-        results, model_ms = predict(detector.model, dataset, detector.device, detector.mask_threshold,
-                                    progress=progress, desc="AP pass")
+        results, objectness, model_ms = predict_both(detector.model, dataset, detector.device,
+                                                     detector.mask_threshold, progress=progress, desc="AP pass")
     finally:
         detector.model.roi_heads.score_thresh = deployed
-    metrics = split_metrics(dataset.coco, results, num_classes=len(dataset.classes))
+    metrics = split_metrics(dataset.coco, results, num_classes=len(dataset.classes), objectness_results=objectness)
 
     times_ms, counts = [], []
     names = {c["id"]: c["name"] for c in dataset.coco["categories"]}

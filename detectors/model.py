@@ -6,6 +6,14 @@ two stride-32 maps, too coarse for objects a few tens of pixels wide), a 64-chan
 anchor size per level with three aspect ratios, a 256-wide two-layer box head and a two-layer
 128-wide mask head. Input frames go in at the camera's resolution (min_size/max_size = the
 frame's, never upsampled). Measurements behind these choices: docs/detector.md.
+
+Two ways to score what the box head finds (``set_scoring``): "class", torchvision's, one detection
+per region and class whose probability clears the threshold, NMS within each class; and
+"objectness", one detection per region scored by the probability that it holds *an* object,
+1 - p(background), labelled with its most likely class, NMS across classes. "class" is what the
+cell and the seen-class metrics use; "objectness" is the detector's class-agnostic output, what
+finding objects of no known class asks for (an unfamiliar object spreads its probability over
+several classes, none of which may reach the threshold alone, and comes out once per class).
 """
 
 from __future__ import annotations
@@ -20,11 +28,53 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import BackboneWithFPN
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.models.detection.roi_heads import RoIHeads
 from torchvision.ops import MultiScaleRoIAlign
+from torchvision.ops import boxes as box_ops
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 # MobileNetV3-large `features` blocks whose outputs feed the pyramid, and their strides [px].
 BACKBONE_STRIDES = {"1": 2, "3": 4, "6": 8, "12": 16, "16": 32}
+SCORINGS = ("class", "objectness")  # see the module docstring
+
+
+class ScoredRoIHeads(RoIHeads):
+    """torchvision's RoIHeads with a choice of detection scoring (``scoring``, one of SCORINGS).
+
+    No state of its own: build_from_config turns the RoIHeads torchvision built into one, so the
+    state dict and the weights files are unchanged.
+    """
+
+    scoring = "class"
+
+    def postprocess_detections(self, class_logits, box_regression, proposals, image_shapes):
+        if self.scoring == "class":
+            return super().postprocess_detections(class_logits, box_regression, proposals, image_shapes)
+        per_image = [len(p) for p in proposals]
+        boxes_all = self.box_coder.decode(box_regression, proposals)  # (N, classes, 4)
+        probabilities = torch.softmax(class_logits, -1)
+        out_boxes, out_scores, out_labels = [], [], []
+        for boxes, prob, shape in zip(boxes_all.split(per_image), probabilities.split(per_image), image_shapes):
+            boxes = box_ops.clip_boxes_to_image(boxes, shape)
+            labels = prob[:, 1:].argmax(dim=1) + 1
+            scores = 1.0 - prob[:, 0]
+            boxes = boxes[torch.arange(len(boxes), device=boxes.device), labels]  # the label's regression
+            keep = torch.where(scores > self.score_thresh)[0]
+            boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
+            keep = box_ops.remove_small_boxes(boxes, min_size=1e-2)
+            boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
+            keep = box_ops.nms(boxes, scores, self.nms_thresh)[: self.detections_per_img]
+            out_boxes.append(boxes[keep])
+            out_scores.append(scores[keep])
+            out_labels.append(labels[keep])
+        return out_boxes, out_scores, out_labels
+
+
+def set_scoring(model: MaskRCNN, scoring: str) -> None:
+    """Switch ``model``'s detection scoring: "class" or "objectness" (module docstring)."""
+    if scoring not in SCORINGS:
+        raise ValueError(f"scoring: got {scoring!r}; expected one of {', '.join(SCORINGS)}")
+    model.roi_heads.scoring = scoring
 
 
 @dataclass(frozen=True)
@@ -141,6 +191,7 @@ def build_from_config(config: ModelConfig) -> MaskRCNN:
         mask_head=mask_head,
         mask_predictor=mask_predictor,
     )
+    model.roi_heads.__class__ = ScoredRoIHeads  # adds behaviour only (see ScoredRoIHeads)
     model.config = config
     return model
 

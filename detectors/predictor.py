@@ -9,7 +9,7 @@ import torch
 
 from detectors import DEFAULT_WEIGHTS
 from detectors.detection import Detection, check_rgb
-from detectors.model import ModelConfig, build_from_config, device_for
+from detectors.model import ModelConfig, build_from_config, device_for, set_scoring
 from detectors.weights_file import REGENERATE, WeightsError, load_weights
 
 
@@ -17,14 +17,21 @@ class MaskRCNNDetector:
     """Mask R-CNN inference on (H, W, 3) uint8 RGB frames at the resolution it was trained at.
 
     score_threshold: detections below it are dropped (also inside the network, so their masks are
-    never computed); mask_threshold: per-pixel probability above which a pixel is in the mask.
+    never computed); mask_threshold: per-pixel probability above which a pixel is in the mask;
+    scoring: "class" (the default: one detection per class, scored by that class' probability) or
+    "objectness" (one per object, scored by the probability that it is an object at all, labelled
+    with its most likely class: for finding objects of classes the model does not know; see
+    detectors.model).
     """
 
     def __init__(self, model: torch.nn.Module, classes: tuple[str, ...], device: torch.device | str = "cpu",
-                 score_threshold: float = 0.5, mask_threshold: float = 0.5, source: str | None = None):
+                 score_threshold: float = 0.5, mask_threshold: float = 0.5, source: str | None = None,
+                 scoring: str = "class"):
         if not 0.0 <= score_threshold <= 1.0 or not 0.0 < mask_threshold < 1.0:
             raise ValueError(f"thresholds: got score {score_threshold}, mask {mask_threshold}; expected score in "
                              "[0, 1] and mask in (0, 1)")
+        set_scoring(model, scoring)
+        self.scoring = scoring
         self.config: ModelConfig = model.config
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
@@ -35,7 +42,7 @@ class MaskRCNNDetector:
         self.source = source
 
     @classmethod
-    def load(cls, path: str | Path = DEFAULT_WEIGHTS, device: str = "cpu", **thresholds) -> MaskRCNNDetector:
+    def load(cls, path: str | Path = DEFAULT_WEIGHTS, device: str = "cpu", **options) -> MaskRCNNDetector:
         """From a weights file written by ``graspdemo train``; WeightsError (a ValueError) names the file
         and the command that regenerates it when it is missing, corrupt or does not fit the model."""
         config, classes, state = load_weights(path)
@@ -45,7 +52,7 @@ class MaskRCNNDetector:
         except RuntimeError as exc:
             raise WeightsError(f"weights: {path} does not fit the architecture it names ({str(exc)[:200]}...); "
                                f"regenerate it with `{REGENERATE}`") from exc
-        return cls(model, classes, device_for(device), source=str(path), **thresholds)
+        return cls(model, classes, device_for(device), source=str(path), **options)
 
     @property
     def classes(self) -> tuple[str, ...]:

@@ -76,3 +76,16 @@ def test_wrong_class_and_shifted_masks_lose_ap(test_split):
         keep[ys[: len(ys) // 3], xs[: len(xs) // 3]] = True
         shrunk.append({**as_predictions([a])[0], "segmentation": encode_mask(keep)})
     assert mask_ap(gt, shrunk)["ap50"] < 0.1
+
+
+def test_heldout_metrics_score_the_objectness_detections_when_given(test_split):
+    seen = [a for a in test_split["annotations"] if not a.get("heldout")]
+    m = split_metrics(test_split, as_predictions(seen), num_classes=len(CLASSES),
+                      objectness_results=as_predictions(test_split["annotations"], score=0.8, category=1))
+    assert m["agnostic_scoring"] == "objectness"
+    assert m["agnostic_mask_ap50_heldout"] == pytest.approx(1.0)  # from the objectness detections
+    assert m["agnostic_mask_ap50_heldout_class_scores"] == 0.0  # from the per-class ones
+    assert m["mask_ap50"] == pytest.approx(1.0)  # seen classes: the per-class detections
+    assert m["objectness_mask_ap50"] < 0.9  # every objectness detection labelled class 1
+    plain = split_metrics(test_split, as_predictions(seen), num_classes=len(CLASSES))
+    assert plain["agnostic_scoring"] == "class" and "objectness_mask_ap50" not in plain

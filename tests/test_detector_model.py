@@ -11,10 +11,12 @@ from torchvision.ops import FrozenBatchNorm2d
 from detectors.model import (
     BACKBONE_STRIDES,
     ModelConfig,
+    ScoredRoIHeads,
     build_from_config,
     build_model,
     count_parameters,
     pyramid_options,
+    set_scoring,
 )
 
 # Tests share these 2 cores with other jobs: with 2 intra-op threads and one core busy, OpenMP stalls make
@@ -114,3 +116,43 @@ def test_config_round_trips_and_rejects_bad_fields():
         ModelConfig(num_classes=3, anchor_sizes=(16, 32))
     with pytest.raises(ValueError, match="unknown keys"):
         ModelConfig.from_dict({"num_classes": 3, "fpn_width": 64})
+
+
+def _postprocess(model, probabilities, boxes, scoring):
+    """The box head's detections for proposals ``boxes`` whose class probabilities are given (zero
+    box regression: every class' box is its proposal)."""
+    heads = model.roi_heads
+    set_scoring(model, scoring)
+    try:
+        logits = torch.log(torch.tensor(probabilities))
+        regression = torch.zeros(len(boxes), 4 * logits.shape[1])
+        out = heads.postprocess_detections(logits, regression, [torch.tensor(boxes)], [(H, W)])
+    finally:
+        set_scoring(model, "class")
+    return [t[0].tolist() for t in out]
+
+
+def test_objectness_scoring_gives_one_detection_per_object():
+    torch.manual_seed(0)
+    model = build_model(num_classes=4, image_size_hw=(H, W))  # background + 3 classes
+    assert isinstance(model.roi_heads, ScoredRoIHeads) and model.roi_heads.scoring == "class"
+    model.roi_heads.score_thresh = 0.5
+    probabilities = [[0.1, 0.35, 0.30, 0.25],  # an unfamiliar object: no class reaches 0.5
+                     [0.4, 0.1, 0.45, 0.05],  # the same object, a slightly shifted proposal
+                     [0.2, 0.0001, 0.0001, 0.7998]]  # a familiar one elsewhere
+    boxes = [[10.0, 10.0, 60.0, 60.0], [12.0, 12.0, 62.0, 62.0], [150.0, 100.0, 200.0, 160.0]]
+    b, scores, labels = _postprocess(model, probabilities, boxes, "class")
+    assert labels == [3] and scores == pytest.approx([0.7998])  # the unfamiliar object is lost
+    b, scores, labels = _postprocess(model, probabilities, boxes, "objectness")
+    assert labels == [1, 3]  # its most likely class; the shifted proposal is suppressed across classes
+    assert scores == pytest.approx([0.9, 0.8]) and b == [boxes[0], boxes[2]]
+
+
+def test_scoring_is_checked_and_leaves_the_weights_alone():
+    torch.manual_seed(0)
+    model = build_model(num_classes=3, image_size_hw=(H, W))
+    keys = sorted(model.state_dict())
+    with pytest.raises(ValueError, match="scoring: got 'agnostic'; expected one of class, objectness"):
+        set_scoring(model, "agnostic")
+    set_scoring(model, "objectness")
+    assert sorted(model.state_dict()) == keys

@@ -128,3 +128,9 @@ def test_detection_checks_its_fields():
 def test_check_rgb_accepts_any_size_without_expectation():
     frame = np.zeros((10, 12, 3), dtype=np.uint8)
     assert check_rgb(frame) is frame
+
+
+def test_scoring_is_named_in_the_error(weights):
+    with pytest.raises(ValueError, match="scoring: got 'best'"):
+        MaskRCNNDetector.load(weights, scoring="best")
+    assert MaskRCNNDetector.load(weights, scoring="objectness").model.roi_heads.scoring == "objectness"

@@ -87,9 +87,10 @@ def test_eval_detector_cli_prints_the_issue_keys(runs, capsys):
     weights = runs["tmp"] / "b.safetensors"
     assert main(["eval-detector", "--weights", str(weights), "--json"]) == 0  # data dir from the card
     m = json.loads(capsys.readouterr().out)
-    for key in ("mask_ap50", "mask_ap", "agnostic_mask_ap50_heldout", "inference_ms_median", "frames"):
+    for key in ("mask_ap50", "mask_ap", "agnostic_mask_ap50_heldout", "inference_ms_median", "frames",
+                "agnostic_mask_ap50_heldout_class_scores", "objectness_mask_ap50"):
         assert key in m
-    assert m["frames"] == 1 and m["inference_ms_median"] > 0
+    assert m["frames"] == 1 and m["inference_ms_median"] > 0 and m["agnostic_scoring"] == "objectness"
 
 
 def test_train_cli_reports_bad_input_in_one_line(tmp_path, capsys):

@@ -98,13 +98,16 @@ def run_eval_detector(args) -> int:
         return 0
     print(f"detector {m['weights']} on {m['data']} [{m['split']}]: {m['frames']} frames, "
           f"{m['objects_seen']} seen and {m['objects_heldout']} held-out objects, input {m['input_size_hw']} (H, W)")
-    for key in ("mask_ap50_heldout_as_fp", "agnostic_mask_ap_heldout", "inference_ms_p95",
-                "detections_per_frame_mean"):
-        v = m[key]
-        print(f"  {key:28s} {'-' if v is None else f'{v:8.3f}'}")
+    for key in ("mask_ap50_heldout_as_fp", "agnostic_mask_ap_heldout", "agnostic_mask_ap50_heldout_class_scores",
+                "objectness_mask_ap50", "inference_ms_p95", "detections_per_frame_mean"):
+        v = m.get(key)
+        print(f"  {key:40s} {'-' if v is None else f'{v:8.3f}'}")
+    print(f"  held-out metrics score the {m['agnostic_scoring']} detections (docs/detector.md, Metrics)")
     for name, tally in m["heldout_found_as"].items():
         ap50 = m["agnostic_mask_ap50_heldout_by_identity"].get(name)
-        print(f"  held-out {name}: agnostic AP50 {'-' if ap50 is None else f'{ap50:.3f}'}, recall@0.5 "
+        by_class = m["agnostic_mask_ap50_heldout_by_identity_class_scores"].get(name)
+        print(f"  held-out {name}: agnostic AP50 {'-' if ap50 is None else f'{ap50:.3f}'} (class scores "
+              f"{'-' if by_class is None else f'{by_class:.3f}'}), recall@0.5 "
               f"{m['heldout_recall50_by_identity'][name]:.3f}, found as {tally}")
     print(f"targets (issue 5), timing on {m['device']} with {m['torch_threads']} threads:")
     for line in target_lines(m):
