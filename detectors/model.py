@@ -74,6 +74,9 @@ def set_scoring(model: MaskRCNN, scoring: str) -> None:
     """Switch ``model``'s detection scoring: "class" or "objectness" (module docstring)."""
     if scoring not in SCORINGS:
         raise ValueError(f"scoring: got {scoring!r}; expected one of {', '.join(SCORINGS)}")
+    if not isinstance(model.roi_heads, ScoredRoIHeads):
+        raise TypeError("set_scoring: the model's RoI heads are torchvision's own; build it with "
+                        "detectors.model.build_from_config")
     model.roi_heads.scoring = scoring
 
 
