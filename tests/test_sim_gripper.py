@@ -113,3 +113,21 @@ def test_closing_on_nothing_holds_nothing(world):
     result = world.gripper.close()
     assert result.holding is None and result.opening_m < 1e-3
     world.gripper.open()
+
+
+def test_release_refreshes_the_pad_contacts_and_leaves_them_colliding(world):
+    arm, gripper = world.arm, world.gripper
+    belt_top = world.conveyor.pick_point
+    box = world.spawn("box", belt_top[:2], size=BOX_SIZE_M, mass_kg=BOX_MASS_KG, rgb=(0.9, 0.2, 0.2))
+    world.step(60)
+    centre = world.object_pose(box.body)[:3, 3]
+    grasp_height = belt_top[2] + FINGERTIP_CLEARANCE_M + FINGERTIP_BEYOND_TCP_M
+    assert arm.move_to_pose(tcp_down([*centre[:2], grasp_height + 0.3])).ok
+    gripper.open()
+    assert arm.move_linear(tcp_down([*centre[:2], grasp_height])).ok
+    assert gripper.close().holding == box.body
+    released = gripper.open()  # on the belt: the box stays where it is
+    assert released.holding is None and released.opening_m == pytest.approx(gripper.travel_m, abs=1e-3)
+    assert gripper.close().holding == box.body  # the pads collide with it again
+    gripper.open()
+    world.remove(box.body)

@@ -84,9 +84,25 @@ class Gripper:
                                     forces=[self.config.force_n] * 2, physicsClientId=self.sim.id)
 
     def open(self, opening_m: float | None = None) -> GripResult:
-        """Open to ``opening_m`` (default full travel); waits at most ``max_steps``."""
+        """Open to ``opening_m`` (default full travel); waits at most ``max_steps``.
+
+        First the pads' contacts with what they touch are dropped for one step (a fresh contact
+        set is built on the next): the persistent contact points from the closing, friction
+        anchors included, can carry normals far off the jaw axis, even pointing into the held
+        object, and then push the opening fingers closed with more than their force (measured:
+        a box held square stayed between fingers pushing 100 N apart; docs/episodes.md).
+        """
         target = self.travel_m if opening_m is None else float(np.clip(opening_m, 0.0, self.travel_m))
         p = self.sim.p
+        touching = {(c[2], c[4], link) for link in self.fingers
+                    for c in p.getContactPoints(bodyA=self.body, linkIndexA=link, physicsClientId=self.sim.id)
+                    if c[2] != self.body}
+        for body, other_link, link in touching:
+            p.setCollisionFilterPair(self.body, body, link, other_link, 0, physicsClientId=self.sim.id)
+        if touching:
+            self._step()
+        for body, other_link, link in touching:
+            p.setCollisionFilterPair(self.body, body, link, other_link, 1, physicsClientId=self.sim.id)
         p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[target] * 2,
                                     targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
                                     physicsClientId=self.sim.id)
