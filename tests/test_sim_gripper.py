@@ -75,14 +75,20 @@ def test_linear_move_keeps_the_tcp_on_the_line(world):
     assert max(deviation) < LINE_DEVIATION_M
 
 
-def test_gripper_holds_a_1kg_box_through_a_fast_transfer(world):
-    arm, gripper = world.arm, world.gripper
+def _box_under_the_gripper(world):
+    """A 1 kg box settled at the pick point, the open gripper 0.3 m above its grasp height."""
     belt_top = world.conveyor.pick_point
     box = world.spawn("box", belt_top[:2], size=BOX_SIZE_M, mass_kg=BOX_MASS_KG, rgb=(0.9, 0.2, 0.2))
     world.step(60)
     centre = world.object_pose(box.body)[:3, 3]
     grasp_height = belt_top[2] + FINGERTIP_CLEARANCE_M + FINGERTIP_BEYOND_TCP_M
-    assert arm.move_to_pose(tcp_down([*centre[:2], grasp_height + 0.3])).ok
+    assert world.arm.move_to_pose(tcp_down([*centre[:2], grasp_height + 0.3])).ok
+    return box, centre, grasp_height
+
+
+def test_gripper_holds_a_1kg_box_through_a_fast_transfer(world):
+    arm, gripper = world.arm, world.gripper
+    box, centre, grasp_height = _box_under_the_gripper(world)
     assert gripper.open().opening_m == pytest.approx(gripper.travel_m, abs=1e-3)
     assert arm.move_linear(tcp_down([*centre[:2], grasp_height])).ok
     closed = gripper.close()
@@ -117,12 +123,7 @@ def test_closing_on_nothing_holds_nothing(world):
 
 def test_release_refreshes_the_pad_contacts_and_leaves_them_colliding(world):
     arm, gripper = world.arm, world.gripper
-    belt_top = world.conveyor.pick_point
-    box = world.spawn("box", belt_top[:2], size=BOX_SIZE_M, mass_kg=BOX_MASS_KG, rgb=(0.9, 0.2, 0.2))
-    world.step(60)
-    centre = world.object_pose(box.body)[:3, 3]
-    grasp_height = belt_top[2] + FINGERTIP_CLEARANCE_M + FINGERTIP_BEYOND_TCP_M
-    assert arm.move_to_pose(tcp_down([*centre[:2], grasp_height + 0.3])).ok
+    box, centre, grasp_height = _box_under_the_gripper(world)
     gripper.open()
     assert arm.move_linear(tcp_down([*centre[:2], grasp_height])).ok
     assert gripper.close().holding == box.body

@@ -94,18 +94,18 @@ class Gripper:
         """
         target = self.travel_m if opening_m is None else float(np.clip(opening_m, 0.0, self.travel_m))
         p = self.sim.p
+        p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[target] * 2,
+                                    targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
+                                    physicsClientId=self.sim.id)
         touching = {(c[2], c[4], link) for link in self.fingers
                     for c in p.getContactPoints(bodyA=self.body, linkIndexA=link, physicsClientId=self.sim.id)
                     if c[2] != self.body}
         for body, other_link, link in touching:
             p.setCollisionFilterPair(self.body, body, link, other_link, 0, physicsClientId=self.sim.id)
         if touching:
-            self._step()
+            self._step()  # the fingers already on their way out
         for body, other_link, link in touching:
             p.setCollisionFilterPair(self.body, body, link, other_link, 1, physicsClientId=self.sim.id)
-        p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[target] * 2,
-                                    targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
-                                    physicsClientId=self.sim.id)
         for k in range(1, self.config.max_steps + 1):
             self._step()
             if abs(self.opening() - target) < 1e-4 and self._speed() < SETTLED_SPEED_MPS:
