@@ -135,8 +135,12 @@ def split_metrics(gt: dict, results: list[dict], num_classes: int,
     """All of the split's mask metrics (see the module docstring) from its COCO dict and result
     records: ``results`` the per-class detections, ``objectness_results`` the class-agnostic ones
     (None: the held-out metrics score ``results``)."""
-    seen_results = [r for r in results if 1 <= r["category_id"] <= num_classes]
-    seen = mask_ap(seen_class_ground_truth(gt, num_classes), seen_results)
+    seen_gt = seen_class_ground_truth(gt, num_classes)
+
+    def seen_ap(records: list[dict]) -> dict:
+        return mask_ap(seen_gt, [r for r in records if 1 <= r["category_id"] <= num_classes])
+
+    seen = seen_ap(results)
     strict = mask_ap(seen_class_ground_truth(gt, num_classes, heldout_ignored=False), results)
     by_class = _agnostic(gt, results)
     agnostic = by_class if objectness_results is None else _agnostic(gt, objectness_results)
@@ -158,8 +162,7 @@ def split_metrics(gt: dict, results: list[dict], num_classes: int,
         "frames_heldout": by_class["frames"],
     }
     if objectness_results is not None:
-        seen_objectness = mask_ap(seen_class_ground_truth(gt, num_classes),
-                                  [r for r in objectness_results if 1 <= r["category_id"] <= num_classes])
+        seen_objectness = seen_ap(objectness_results)
         metrics["objectness_mask_ap50"] = seen_objectness["ap50"]
         metrics["objectness_mask_ap"] = seen_objectness["ap"]
     return metrics
