@@ -23,7 +23,8 @@ demo: $(STAMP)
 	$(BIN)/graspdemo run --scenario default --out out/demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check app detectors pipelines tests
+	$(BIN)/ruff check graspdemo app detectors pipelines tests
+	$(BIN)/lint-imports
 
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q

@@ -20,7 +20,6 @@ import numpy as np
 import torch
 import torchvision
 
-from app.paths import REPO_ROOT
 from detectors import DEFAULT_WEIGHTS
 from detectors.checkpoint import load_checkpoint, restore_rng_state, save_checkpoint
 from detectors.coco_dataset import CocoSegmentation, collate
@@ -77,7 +76,7 @@ class TrainConfig:
     def checkpoints(self) -> Path:
         if self.checkpoint_dir is not None:
             return Path(self.checkpoint_dir)
-        return REPO_ROOT / "out" / "checkpoints" / f"{Path(self.out).stem}-seed{self.seed}"
+        return Path("out") / "checkpoints" / f"{Path(self.out).stem}-seed{self.seed}"
 
     def recipe(self) -> dict:
         d = asdict(self)
@@ -268,8 +267,9 @@ def _fmt(v) -> str:
 
 
 def _portable(path: Path) -> str:
-    """``path`` relative to the repository when it lies inside it (no machine paths in model cards)."""
+    """``path`` relative to the working folder (the repository, for `make` and the docs' commands) when it
+    lies inside it: no machine paths in model cards."""
     try:
-        return str(Path(path).resolve().relative_to(REPO_ROOT))
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(path)

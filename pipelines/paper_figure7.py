@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from app.commands.demo import eq48_target
 from app.ik import solve_conventional, solve_production, solve_proposed, solve_symbolic
 from app.ik.symbolic import symbolic_jacobian
 from app.kinematics import load_robot
+from app.paper import eq48_target
 from app.spatial import paper_metric
 
 ITERATIONS = 40

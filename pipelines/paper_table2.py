@@ -15,38 +15,9 @@ import numpy as np
 
 from app.calibration import estimate_regression, paper_metric
 from app.calibration.regression import regression_axes
+from app.paper import PAPER_REPORTED_METRIC, TABLE2_BASE, TABLE2_CAM
+from app.paper import TABLE2_RESULTS as PAPER
 
-# Table-2, as printed (strings keep the printed precision). Rows p0..p3; metres.
-TABLE2_BASE = [
-    ["-16.42e-3", "-0.733", "2.576"],
-    ["-24.66e-3", "0.563", "4.042"],
-    ["-22.97e-3", "0.884", "2.904"],
-    ["-1.121", "-0.915", "2.621"],
-]
-TABLE2_CAM = [
-    ["-1.498", "-41.45e-3", "2.04"],
-    ["0.405", "-49.69e-3", "1.591"],
-    ["15.05e-3", "-48.009e-3", "2.708"],
-    ["-1.621", "-1.146", "1.907"],
-]
-# The paper's printed results.
-PAPER = {
-    "eq44_X": [
-        ["-8.24e-3", "1.297", "1.466"],
-        ["-6.55e-3", "1.618", "0.328"],
-        ["-1.104", "-0.1816", "45.53e-3"],
-    ],
-    "eq44_Yx": ["1.903", "1.513", "-0.1226"],
-    "eq45_Yy": ["-8.24e-3", "-6.551e-3", "-1.104"],
-    "eq46_i_r": ["6.74e-9", "0.819", "0.5735"],
-    "eq46_j_r": ["0.999", "2.152e-9", "1.507e-9"],
-    "eq47_T_cam_base": [
-        ["6.7e-9", "0.819", "0.573", "-2.375"],
-        ["1", "-5.5e-9", "-3.86e-9", "-25.03e-3"],
-        ["2.1e-14", "0.5735", "-0.819", "4.58"],
-    ],
-}
-PAPER_REPORTED_METRIC = 1.788e-7  # eq. 47 against the simulator's matrix (not printed in the paper)
 LABELS = {
     "eq44_X": "eq. 44  X (rows b u, b g, b e) [m]",
     "eq44_Yx": "eq. 44  Y_x [m]",

@@ -18,15 +18,11 @@ import json
 import numpy as np
 
 from app.ik import ProductionSolver, solve_conventional, solve_proposed
+from app.paper import PAPER_TABLE3
 from app.sim.config import CellConfig
 from app.sim.world import World
 from app.spatial import angle_between, matrix_to_rpy, paper_metric
 
-# The paper's Table-3 (eq. 38 norm, Coppelia's gripper pose against the desired one).
-PAPER_TABLE3 = {
-    "conventional": [78.9e-3, 93.03e-3, 3.02e-3, 1.04e-3, 75.3e-3],
-    "proposed": [2.26e-5, 2.568e-5, 7.81e-5, 4.18e-5, 2.1e-4],
-}
 SOLVERS = ("conventional", "proposed", "production")
 PAPER_ITERATIONS = 100  # iteration budget of the paper's two methods
 PAPER_TOLERANCE = 1e-5

@@ -1,4 +1,4 @@
-"""`graspdemo calibrate` and `graspdemo calib-bench`, run in-process through app.cli.main."""
+"""`graspdemo calibrate` and `graspdemo calib-bench`, run in-process through graspdemo.cli.main."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from app.calibration import METHODS, read_calibration, rotation_error_deg, translation_error_mm
-from app.cli import main
 from app.paths import EXAMPLES
+from graspdemo.cli import main
 
 EXAMPLE_JSON = EXAMPLES / "calib_points.json"
 EXAMPLE_CSV = EXAMPLES / "calib_points.csv"

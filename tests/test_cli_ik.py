@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from app.cli import main
-from app.commands.ik import parse_target
 from app.spatial import pose_to_transform
+from graspdemo.cli import main
+from graspdemo.commands.ik import parse_target
 
 
 def test_ik_json_has_the_documented_keys(capsys):

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from app.cli import main
 from app.sim.config import CellConfig
 from app.sim.world import World
 from detectors.coco_format import decode_mask, read_dataset_json, read_split
+from graspdemo.cli import main
 from pipelines.dataset import (
     DISTRACTORS,
     GENERIC_CLASS,

@@ -7,11 +7,11 @@ import pytest
 import torch
 from safetensors.torch import save_file
 
-from app.cli import main
 from detectors.detection import Detection, Detector, check_rgb
 from detectors.model import build_model
 from detectors.predictor import MaskRCNNDetector
 from detectors.weights_file import REGENERATE, WeightsError, load_weights, save_weights
+from graspdemo.cli import main
 
 # Tests share these 2 cores with other jobs: with 2 intra-op threads and one core busy, OpenMP stalls make
 # the model several times slower; one thread keeps the suite well under a minute.

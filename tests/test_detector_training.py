@@ -8,13 +8,13 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from app.cli import main
 from detectors.detection import Detection
 from detectors.engine import NonFiniteLossError, train_one_epoch
 from detectors.predictor import MaskRCNNDetector
 from detectors.synthetic import CLASSES, write_synthetic_dataset
 from detectors.train import TrainConfig, train
 from detectors.weights_file import MAX_WEIGHTS_BYTES, card_path
+from graspdemo.cli import main
 
 # Tests share these 2 cores with other jobs: with 2 intra-op threads and one core busy, OpenMP stalls make
 # the model several times slower; one thread keeps the suite well under a minute.

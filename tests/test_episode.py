@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from app.cli import main
+from graspdemo.cli import main
 from pipelines.episode import run_episode
 from pipelines.metrics import without_wall_clock
 from pipelines.scenario import load_scenario

@@ -9,7 +9,7 @@ import pytest
 # llvmpipe's LLVM) is already loaded: import it before any world is built (as eval-grasp does).
 import detectors.predictor  # noqa: F401
 import pipelines.perception
-from app.cli import main
+from graspdemo.cli import main
 from pipelines.eval_grasp import EvalGraspConfig, evaluate_grasps, match_by_iou
 
 OBJECTS = 20

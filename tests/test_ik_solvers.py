@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from app.commands.demo import eq48_target
 from app.ik import (
     ProductionSolver,
     solve_batch,
@@ -15,6 +14,7 @@ from app.ik import (
 from app.ik.proposed import paper_jacobian
 from app.ik.symbolic import symbolic_jacobian
 from app.kinematics import load_robot
+from app.paper import eq48_target
 
 PRODUCTION_TOL = 1e-10
 PAPER_TOL = 1e-5

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from app.cli import main
+from graspdemo.cli import main
 from pipelines.paper_table3 import SOLVERS
 
 # The simulated arm settles to about 1e-6 (eq. 38 norm) under position control with gravity; the

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from app.calibration import read_calibration
-from app.cli import main
+from app.paper import PAPER_REPORTED_METRIC
+from graspdemo.cli import main
 from pipelines.sim_calibration import TARGETS, SimCalibrationConfig, calibrate_in_sim
 
 EXACT_CENTRES_MM = 1e-3  # with the simulator's own sphere centres only FK round-off is left
-PAPER_REPORTED_METRIC = 1.788e-7
 
 
 @pytest.mark.parametrize(("poses", "noise_mm"), sorted(TARGETS))

@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from app.cli import main
+from graspdemo.cli import main
 from pipelines.metrics import without_wall_clock
 from pipelines.scenario import load_scenario
 from pipelines.sweep import run_sweep

@@ -4,16 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.spatial import nearest_rotation
-
-# The paper's eq. 48 target; its rotation block is printed to 3 digits, so it is projected onto SO(3).
-EQ48 = np.array([[0.707, -0.707, 0.0, -1.2], [0.707, 0.707, 0.0, -0.041], [0.0, 0.0, 1.0, 1.0], [0.0, 0.0, 0.0, 1.0]])
-
-
-def eq48_target() -> np.ndarray:
-    T = EQ48.copy()
-    T[:3, :3] = nearest_rotation(T[:3, :3])
-    return T
+from app.paper import eq48_target
 
 
 def register(sub) -> None:

@@ -1,4 +1,4 @@
-"""`graspdemo` command line: one sub-command per module in app.commands."""
+"""`graspdemo` command line: one sub-command per module in graspdemo.commands."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ import sys
 
 # Each module defines register(subparsers) and sets `func` on the parser it adds.
 COMMAND_MODULES = (
-    "app.commands.demo",
-    "app.commands.ik",
-    "app.commands.calibrate",
-    "app.commands.paper",
-    "app.commands.perception",
-    "app.commands.dataset",
-    "app.commands.run",
+    "graspdemo.commands.demo",
+    "graspdemo.commands.ik",
+    "graspdemo.commands.calibrate",
+    "graspdemo.commands.paper",
+    "graspdemo.commands.perception",
+    "graspdemo.commands.dataset",
+    "graspdemo.commands.run",
 )
 
 

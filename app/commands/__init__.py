@@ -1,1 +1,0 @@
-"""Sub-commands of the `graspdemo` CLI, one module each (see app.cli)."""

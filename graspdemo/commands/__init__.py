@@ -1,0 +1,1 @@
+"""Sub-commands of the `graspdemo` CLI, one module each (see graspdemo.cli)."""
