@@ -16,10 +16,18 @@ EQ48 = np.array([[0.707, -0.707, 0.0, -1.2], [0.707, 0.707, 0.0, -0.041], [0.0, 
 
 
 def eq48_target() -> np.ndarray:
+    """Eq. 48 with its 3-digit rotation block projected onto SO(3) (the Figure 7 target)."""
     T = EQ48.copy()
     T[:3, :3] = nearest_rotation(T[:3, :3])
     return T
 
+
+def eq48_target_sqrt_half() -> np.ndarray:
+    """Eq. 48 with every 0.707 read as 1/sqrt(2): the same pose, at most 1.1e-16 from :func:`eq48_target`."""
+    c = np.sqrt(0.5)
+    T = EQ48.copy()
+    T[:3, :3] = [[c, -c, 0.0], [c, c, 0.0], [0.0, 0.0, 1.0]]
+    return T
 
 
 # Table-2, as printed (strings keep the printed precision). Rows p0..p3; metres.

@@ -145,3 +145,84 @@ def test_batch_rejects_bad_input(irb):
     bad[1, 0, 0] = 3.0
     with pytest.raises(ValueError, match="index 1"):
         solve_batch(irb, bad)
+
+
+ORBIT_START_RAD = 1e-3  # the literal conventional method is started this far (in angle) from a root
+
+
+def _turned_target(chain, rng, angle_rad):
+    """A random root q and a target whose orientation is ``angle_rad`` about a random axis from FK(q)."""
+    from app.spatial import skew
+
+    q = chain.random_configurations(rng, 1)[0]
+    T = chain.forward(q)
+    k = rng.normal(size=3)
+    K = skew(k / np.linalg.norm(k))
+    T_d = T.copy()
+    T_d[:3, :3] = T[:3, :3] @ (np.eye(3) + np.sin(angle_rad) * K + (1 - np.cos(angle_rad)) * K @ K)
+    return q, T_d
+
+
+def test_eq29_orientation_term_is_twice_the_usual_error(irb):
+    from app.ik.conventional import CORRECTED_ORIENTATION_SCALE, velocity_vector
+    from app.spatial import rot_x, rot_z
+
+    T = np.eye(4)
+    T[:3, :3] = rot_z(0.3)
+    for theta in (1e-3, 0.4, 1.2):
+        T_d = T.copy()
+        T_d[:3, :3] = T[:3, :3] @ rot_x(theta)
+        expected = 2 * np.sin(theta) * T[:3, 0]  # 2 sin(theta) k, k the rotation axis in the base frame
+        np.testing.assert_allclose(velocity_vector(T_d, T)[3:], expected, atol=1e-15)
+        np.testing.assert_allclose(velocity_vector(T_d, T, CORRECTED_ORIENTATION_SCALE)[3:], expected / 2, atol=1e-15)
+
+
+def test_literal_conventional_holds_a_period_two_orbit_near_the_root(irb):
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q_root, T = _turned_target(irb, rng, ORBIT_START_RAD)
+        # q after 20, 21, 22 full steps: the error flips sign each step and keeps its size.
+        qs = [solve_conventional(irb, T, seed=q_root, max_iterations=k).q for k in (20, 21, 22)]
+        angles = [solve_conventional(irb, T, seed=q_root, max_iterations=k).angle_error_rad for k in (20, 21)]
+        assert min(angles) > 0.5 * ORBIT_START_RAD
+        assert np.abs(qs[2] - qs[0]).max() < 0.1 * np.abs(qs[1] - qs[0]).max()
+        assert not solve_conventional(irb, T, seed=q_root, max_iterations=100).success
+
+
+def test_scaled_conventional_converges_from_the_same_starts(irb):
+    from app.ik import solve_conventional_scaled
+
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q_root, T = _turned_target(irb, rng, ORBIT_START_RAD)
+        r = solve_conventional_scaled(irb, T, seed=q_root, max_iterations=5)
+        assert r.success and r.solver == "conventional-scaled"
+        # alpha = 1/2 on the literal error is the same orientation step (and half the position step).
+        assert solve_conventional(irb, T, seed=q_root, alpha=np.full(6, 0.5), max_iterations=5).success
+
+
+def test_orientation_scale_is_checked(irb):
+    with pytest.raises(ValueError, match="orientation_scale"):
+        solve_conventional(irb, eq48_target(), orientation_scale=0.0)
+
+
+def test_the_pair_of_axes_changes_convergence_on_eq48(irb):
+    iterations = {}
+    for axes in ("noa", "no", "na", "oa"):
+        r = solve_proposed(irb, eq48_target(), seed=np.zeros(6), max_iterations=100, orientation_axes=axes)
+        iterations[axes] = r.iterations if r.success else None
+        if r.success:  # success is judged on the full pose, whichever rows drove the steps
+            assert r.position_error_m <= PAPER_TOL and r.angle_error_rad <= PAPER_TOL
+    assert iterations["noa"] and iterations["no"] and iterations["na"]
+    assert iterations["oa"] is None  # (o, a) does not reach 1e-5 within the paper's budget from q = 0
+    assert len({iterations["noa"], iterations["no"], iterations["na"]}) == 3
+
+
+def test_two_axis_error_has_five_rows_and_a_named_result(irb):
+    from app.ik.proposed import error_rows
+
+    np.testing.assert_array_equal(error_rows("na"), [0, 1, 2, 3, 5])
+    assert solve_proposed(irb, eq48_target(), seed=np.zeros(6), max_iterations=1, orientation_axes="na").solver \
+        == "proposed-na"
+    with pytest.raises(ValueError, match="expected one of"):
+        solve_proposed(irb, eq48_target(), orientation_axes="nn")

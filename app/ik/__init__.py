@@ -4,9 +4,9 @@ Every solver returns an :class:`IKResult`; none raises because it did not conver
 """
 
 from app.ik.batched import BatchIKResult, solve_batch
-from app.ik.conventional import solve_conventional
+from app.ik.conventional import solve_conventional, solve_conventional_scaled
 from app.ik.production import ProductionSolver, solve_production
-from app.ik.proposed import solve_proposed
+from app.ik.proposed import ORIENTATION_AXES, solve_proposed
 from app.ik.result import IKResult, pose_errors
 from app.ik.symbolic import solve_symbolic
 
@@ -18,6 +18,6 @@ SOLVERS = {
 }
 
 __all__ = [
-    "SOLVERS", "BatchIKResult", "IKResult", "ProductionSolver", "pose_errors", "solve_batch",
-    "solve_conventional", "solve_production", "solve_proposed", "solve_symbolic",
+    "ORIENTATION_AXES", "SOLVERS", "BatchIKResult", "IKResult", "ProductionSolver", "pose_errors", "solve_batch",
+    "solve_conventional", "solve_conventional_scaled", "solve_production", "solve_proposed", "solve_symbolic",
 ]
