@@ -9,6 +9,10 @@ floor: the arm's collisions with the scenery are switched off for this experimen
 measures IK and tracking, and each row reports the path's clearance (negative: a real cell
 would have hit the floor). The eq. 38 norm between target and read-back pose is what the paper tabulates;
 the same norm on the solver's own forward kinematics separates solver error from tracking error.
+
+The conventional method runs three ways: as the paper prints it (eq. 29, alpha = 1), with the
+usual orientation error (half of eq. 29's, ``conventional-scaled``) and with alpha = 1/2 on the
+printed error (``conventional-half-step``). The paper's 99.84 % compares with the first.
 """
 
 from __future__ import annotations
@@ -17,13 +21,16 @@ import json
 
 import numpy as np
 
-from app.ik import ProductionSolver, solve_conventional, solve_proposed
+from app.ik import ProductionSolver, solve_conventional, solve_conventional_scaled, solve_proposed
 from app.paper import PAPER_TABLE3
 from app.sim.config import CellConfig
 from app.sim.world import World
 from app.spatial import angle_between, matrix_to_rpy, paper_metric
 
-SOLVERS = ("conventional", "proposed", "production")
+SOLVERS = ("conventional", "conventional-scaled", "conventional-half-step", "proposed", "production")
+CONVENTIONAL = ("conventional", "conventional-scaled", "conventional-half-step")
+HALF_STEP = 0.5  # alpha of conventional-half-step (every joint)
+MEASURES = {"eq38_sim": "eq. 38 norm", "position_error_m": "position [m]", "angle_error_rad": "angle [rad]"}
 PAPER_ITERATIONS = 100  # iteration budget of the paper's two methods
 PAPER_TOLERANCE = 1e-5
 MIN_TCP_HEIGHT_M = 0.5
@@ -73,11 +80,13 @@ def table3_rows(count: int = 5, seed: int = 0) -> tuple[list[dict], dict]:
         for k, T in enumerate(targets):
             row = {"test": k + 1, "target": T.tolist(), "target_xyz_m": T[:3, 3].tolist(),
                    "target_rpy_rad": matrix_to_rpy(T[:3, :3]).tolist()}
+            paper = {"seed": q0, "max_iterations": PAPER_ITERATIONS, "tolerance": PAPER_TOLERANCE}
             results = {
-                "conventional": solve_conventional(world.chain, T, seed=q0, max_iterations=PAPER_ITERATIONS,
-                                                   tolerance=PAPER_TOLERANCE),
-                "proposed": solve_proposed(world.chain, T, seed=q0, max_iterations=PAPER_ITERATIONS,
-                                           tolerance=PAPER_TOLERANCE),
+                "conventional": solve_conventional(world.chain, T, **paper),
+                "conventional-scaled": solve_conventional_scaled(world.chain, T, **paper),
+                "conventional-half-step": solve_conventional(world.chain, T, alpha=np.full(world.chain.dof, HALF_STEP),
+                                                             name="conventional-half-step", **paper),
+                "proposed": solve_proposed(world.chain, T, **paper),
                 "production": production.solve(T, q0),
             }
             for name in SOLVERS:
@@ -98,6 +107,19 @@ def table3_rows(count: int = 5, seed: int = 0) -> tuple[list[dict], dict]:
     return rows, meta
 
 
+def reductions(rows: list[dict]) -> dict:
+    """Mean error of the proposed method relative to each conventional variant, per measure:
+    {variant: {measure: percent reduction of the mean (100 = no error left; negative = larger)}}."""
+    out = {}
+    for variant in CONVENTIONAL:
+        out[variant] = {}
+        for key in MEASURES:
+            conv = np.mean([r[variant][key] for r in rows])
+            prop = np.mean([r["proposed"][key] for r in rows])
+            out[variant][key] = float(100 * (1 - prop / conv))
+    return out
+
+
 def run_table3(count: int = 5, seed: int = 0, as_json: bool = False) -> list[dict]:
     rows, meta = table3_rows(count, seed)
     if as_json:
@@ -105,25 +127,32 @@ def run_table3(count: int = 5, seed: int = 0, as_json: bool = False) -> list[dic
         return rows
     print(f"Table-3 in the simulated cell: {count} random reachable targets (seed {seed}); every solver starts "
           "from q = 0; the arm is driven there under position control and the TCP read back from PyBullet.")
+    print("conventional: eq. 29 as printed, alpha = 1; -scaled: half its orientation error (the usual one); "
+          "-half-step: alpha = 1/2")
     print("eq. 38 norm, target vs. simulated TCP (solver's own FK in brackets); paper's Coppelia values beside")
-    print(f"{'test':>4}  {'conventional':>24}  {'proposed':>24}  {'production':>24}  "
-          f"{'paper conv.':>11}  {'paper prop.':>11}")
+    short = {"conventional": "conventional", "conventional-scaled": "conv.-scaled",
+             "conventional-half-step": "conv.-half-step", "proposed": "proposed", "production": "production"}
+    print(f"{'test':>4}  " + "  ".join(f"{short[n]:>20}" for n in SOLVERS)
+          + f"  {'paper conv.':>11}  {'paper prop.':>11}")
     for row in rows:
-        cells = [f"{row[n]['eq38_sim']:>10.3e} [{row[n]['eq38_solver']:>9.2e}]"
+        cells = [f"{row[n]['eq38_sim']:.3e} [{row[n]['eq38_solver']:.1e}]"
                  + ("" if row[n]["solver_success"] else "*") for n in SOLVERS]
         i = row["test"] - 1
         paper = [f"{PAPER_TABLE3[n][i]:>11.3e}" if i < 5 else f"{'':>11}" for n in ("conventional", "proposed")]
-        print(f"{row['test']:>4}  " + "  ".join(f"{c:>24}" for c in cells) + "  " + "  ".join(paper))
+        print(f"{row['test']:>4}  " + "  ".join(f"{c:>20}" for c in cells) + "  " + "  ".join(paper))
     for name in SOLVERS:
         values = np.array([r[name]["eq38_sim"] for r in rows])
         pos = np.array([r[name]["position_error_m"] for r in rows])
-        print(f"{name:>12}: eq. 38 mean {values.mean():.3e}, median {np.median(values):.3e}; position error "
-              f"max {pos.max() * 1e3:.3f} mm; solver converged {sum(r[name]['solver_success'] for r in rows)}"
-              f"/{len(rows)}")
-    conv = np.array([r["conventional"]["eq38_sim"] for r in rows])
-    prop = np.array([r["proposed"]["eq38_sim"] for r in rows])
-    print(f"proposed vs conventional: mean error reduced by {100 * (1 - prop.mean() / conv.mean()):.4f} % "
-          f"(paper: 99.84 %)")
+        iters = [r[name]["iterations"] for r in rows if r[name]["solver_success"]]
+        span = f", iterations {min(iters)}-{max(iters)}" if iters and name != "production" else ""
+        ang = np.array([r[name]["angle_error_rad"] for r in rows])
+        print(f"{name:>22}: eq. 38 mean {values.mean():.3e}, median {np.median(values):.3e}; position mean "
+              f"{pos.mean():.2e} m, max {pos.max() * 1e3:.3f} mm; angle mean {ang.mean():.2e} rad; solver converged "
+              f"{sum(r[name]['solver_success'] for r in rows)}/{len(rows)}{span}")
+    print("proposed vs each conventional variant: reduction of the mean error (the paper: 99.84 % on eq. 38 "
+          "against eq. 29 as printed)")
+    for variant, by_measure in reductions(rows).items():
+        print(f"{variant:>22}: " + ", ".join(f"{MEASURES[k]} {v:.4f} %" for k, v in by_measure.items()))
     print("* = the solver reported no convergence within its budget")
     blocked = [(r["test"], n) for r in rows for n in SOLVERS if r[n]["path_clearance_m"] < 0]
     if blocked:
