@@ -128,63 +128,38 @@ def summarise(measured: list[Measured], false_positives: int) -> dict:
     }
 
 
-def _calibrated_T_base_cam(config: EvalGraspConfig, camera: CameraConfig) -> tuple[np.ndarray, dict]:
-    """T_base_cam from the calibration file, or from an in-cell calibration run now."""
-    if config.calibration is not None:
-        from app.calibration import read_calibration
-
-        record = read_calibration(config.calibration)
-        return record.T_base_cam, {"source": str(config.calibration), "method": record.method}
-    from pipelines.sim_calibration import SimCalibrationConfig, calibrate_in_sim
-
-    sim_config = SimCalibrationConfig(poses=config.calibration_poses, seed=config.seed, camera=camera,
-                                      renderer=config.renderer)
-    report, _, _, calibration = calibrate_in_sim(sim_config)
-    return calibration.T_base_cam, {"source": f"sim (graspdemo calibrate --sim, {config.calibration_poses} poses, "
-                                              f"seed {config.seed})", "method": calibration.method}
-
-
-def _load_learned(config: EvalGraspConfig):
-    from detectors import DEFAULT_WEIGHTS
-    from detectors.predictor import MaskRCNNDetector
-
-    return MaskRCNNDetector.load(config.weights or DEFAULT_WEIGHTS)
-
-
 def evaluate_grasps(config: EvalGraspConfig, progress: bool = False) -> dict:
     """Run the measurement; returns the summary (see :func:`summarise`) with the set-up and timing."""
     from tqdm import tqdm
 
-    from app.calibration.metrics import rotation_error_deg, translation_error_mm
     from app.sim.world import World
-    from detectors.oracle import OracleDetector, frame_detector
+    from pipelines.cell_setup import extrinsic_errors, extrinsics, load_learned_detector, make_detector
     from pipelines.dataset import footprint
     from pipelines.perception import perceive
 
     camera = CameraConfig(renderer=config.renderer, depth_noise_m_at_1m=config.depth_noise_mm / 1000.0)
     learned = None
     if config.detector == "maskrcnn":  # first: a missing weights file fails before anything runs
-        learned = _load_learned(config)
+        learned = load_learned_detector(config.weights)
         H, W = learned.input_size_hw
         camera = replace(camera, width_px=int(W), height_px=int(H))
     start = time.perf_counter()
-    T_base_cam, calibration_info = _calibrated_T_base_cam(config, camera)
+    estimate = extrinsics(config.calibration, camera=camera, seed=config.seed, poses=config.calibration_poses,
+                          renderer=config.renderer)
+    T_base_cam = estimate.T_base_cam
+    source = (str(config.calibration) if estimate.source == "file" else
+              f"sim (graspdemo calibrate --sim, {config.calibration_poses} poses, seed {config.seed})")
+    calibration_info = {"source": source, "method": estimate.method}
     rng = np.random.default_rng(config.seed)
     measured: list[Measured] = []
     false_positives = frames = 0
     with World(CellConfig(camera=camera), rng=np.random.default_rng(config.seed)) as world:
-        if learned is not None:
-            detector = frame_detector(learned)
-        else:
-            detector = OracleDetector.for_world(world)
+        detector = make_detector(config.detector, world, learned)
         classes = tuple(c for c in PRIMITIVES if c in detector.classes)
         if not classes:
             raise ValueError(f"detector: its classes {detector.classes} hold none of the primitives {PRIMITIVES}")
         T_true = world.camera.T_base_cam
-        calibration_info.update(translation_error_mm=translation_error_mm(np.linalg.inv(T_base_cam),
-                                                                          np.linalg.inv(T_true)),
-                                rotation_error_deg=rotation_error_deg(np.linalg.inv(T_base_cam),
-                                                                      np.linalg.inv(T_true)))
+        calibration_info.update(extrinsic_errors(T_base_cam, T_true))
         pick, along = world.conveyor.pick_point, world.conveyor.direction
         zone = PickZone((float(pick[0]), float(pick[1])), (float(along[0]), float(along[1])), ZONE_HALF_ALONG_M,
                         ZONE_HALF_ACROSS_M)

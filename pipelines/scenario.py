@@ -30,12 +30,20 @@ from pathlib import Path
 
 from app.calibration import METHODS
 from app.paths import REPO_ROOT
-from app.sim.config import RENDERERS, ROBOT_MODELS, BeltConfig, BinLayout, CameraConfig
+from app.sim.config import (
+    MAX_BELT_SPEED_MPS,
+    ArmConfig,
+    BeltConfig,
+    BinLayout,
+    CameraConfig,
+    CellConfig,
+    GripperConfig,
+    RobotConfig,
+)
 from app.sim.objects import OBJECT_CLASSES
 
 SCENARIO_DIR = REPO_ROOT / "scenarios"
 DETECTORS = ("oracle", "maskrcnn")
-ROBOTS = ROBOT_MODELS  # what app/sim builds: irb4600, kuka_iiwa
 CALIBRATION_MODES = ("sim", "file")
 
 
@@ -66,8 +74,7 @@ class RobotSpec:
     speed_fraction: float = 1.0
 
     def check(self, p: str) -> None:
-        _in(f"{p}.model", self.model, ROBOTS)
-        _range(f"{p}.speed_fraction", self.speed_fraction, 0.0, 1.0, lo_open=True)
+        """Ranges: RobotConfig and ArmConfig (app.sim.config), when the cell is built."""
 
 
 @dataclass(frozen=True)
@@ -85,12 +92,7 @@ class CameraSpec:
     renderer: str = CameraConfig.renderer
 
     def check(self, p: str) -> None:
-        _range(f"{p}.fovy_deg", self.fovy_deg, 10.0, 120.0)
-        for name in ("width_px", "height_px"):
-            _range(f"{p}.{name}", getattr(self, name), 64, 2048)
-        _range(f"{p}.depth_noise_m_at_1m", self.depth_noise_m_at_1m, 0.0, 0.05)
-        _range(f"{p}.rgb_noise_std", self.rgb_noise_std, 0.0, 50.0)
-        _in(f"{p}.renderer", self.renderer, RENDERERS)
+        """Ranges: CameraConfig (app.sim.config), when the cell is built."""
 
 
 @dataclass(frozen=True)
@@ -107,11 +109,9 @@ class BeltSpec:
     top_height_m: float = BeltConfig.top_height_m
 
     def check(self, p: str) -> None:
-        _range(f"{p}.speed_mps", self.speed_mps, 0.0, 1.0, lo_open=True)
-        _range(f"{p}.pick_offset_m", self.pick_offset_m, -0.5, 0.5)
-        for v in self.centre_xy_m:
-            _range(f"{p}.centre_xy_m", v, -3.0, 3.0)
-        _range(f"{p}.top_height_m", self.top_height_m, 0.2, 1.5)
+        """Ranges: BeltConfig (app.sim.config), when the cell is built; a line's belt must run."""
+        if not self.speed_mps > 0:
+            _fail(f"{p}.speed_mps", self.speed_mps, f"a number in (0, {MAX_BELT_SPEED_MPS}] (a running belt)")
 
 
 @dataclass(frozen=True)
@@ -145,14 +145,9 @@ class BinsSpec:
     height_m: float = BinLayout.size_m[2]
 
     def check(self, p: str) -> None:
+        """Class names here; ranges and distinct names: BinLayout and CellConfig (app.sim.config)."""
         for name in self.classes:
             _in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
-        if len(set(self.classes)) != len(self.classes):
-            _fail(f"{p}.classes", list(self.classes), "distinct class names")
-        for a in self.angles_deg:
-            _range(f"{p}.angles_deg", a, -360.0, 360.0)
-        _range(f"{p}.radius_m", self.radius_m, 0.4, 2.2)
-        _range(f"{p}.height_m", self.height_m, 0.05, 1.0)
 
 
 @dataclass(frozen=True)
@@ -193,7 +188,7 @@ class GraspSpec:
         _range(f"{p}.approach_height_m", self.approach_height_m, 0.03, 0.5)
         _range(f"{p}.lift_height_m", self.lift_height_m, 0.05, 0.6)
         _range(f"{p}.descend_speed_mps", self.descend_speed_mps, 0.05, 1.5)
-        _range(f"{p}.force_n", self.force_n, 1.0, 200.0)
+        # force_n: GripperConfig's range, when the cell is built.
         _range(f"{p}.retries", self.retries, 0, 5)
         _range(f"{p}.fingertip_clearance_m", self.fingertip_clearance_m, 0.0, 0.05)
 
@@ -257,6 +252,18 @@ class Scenario:
             _fail("bins.classes", list(classes), f"a bin for every object class (missing {', '.join(missing)})")
         if len(classes) > len(self.bins.angles_deg):
             _fail("bins.angles_deg", list(self.bins.angles_deg), f"at least {len(classes)} angles (one per bin)")
+        try:
+            self.__dict__["cell"] = _cell_config(self)
+        except ValueError as exc:  # the cell's own checks, reported under the scenario's key
+            raise ValueError(_scenario_key(str(exc))) from None
+
+    @property
+    def cell(self) -> CellConfig:
+        """The cell this scenario describes (app.sim.config validates every range once, on load);
+        the arm starts at its robot's home (app.sim.config.ROBOT_PROFILES)."""
+        if "cell" not in self.__dict__:
+            self.check()
+        return self.__dict__["cell"]
 
     @property
     def bin_classes(self) -> tuple[str, ...]:
@@ -272,6 +279,35 @@ class Scenario:
             else:
                 data[key] = value
         return from_dict(data, source=f"{self.name} (replaced {', '.join(sections)})")
+
+
+def _cell_config(s: Scenario) -> CellConfig:
+    return CellConfig(
+        belt=BeltConfig(speed_mps=s.belt.speed_mps, pick_offset_m=s.belt.pick_offset_m, centre_xy_m=s.belt.centre_xy_m,
+                        top_height_m=s.belt.top_height_m),
+        camera=CameraConfig(**dataclasses.asdict(s.camera)),
+        bins=BinLayout(radius_m=s.bins.radius_m, angles_deg=s.bins.angles_deg,
+                       size_m=(*BinLayout.size_m[:2], s.bins.height_m)),
+        classes=s.bin_classes,
+        arm=ArmConfig(speed_fraction=s.robot.speed_fraction),
+        gripper=GripperConfig(force_n=s.grasp.force_n),
+        robot=RobotConfig(model=s.robot.model),
+    )
+
+
+# The cell's config fields under the scenario keys that set them.
+_CELL_KEYS = {
+    "RobotConfig.model": "robot.model", "ArmConfig.speed_fraction": "robot.speed_fraction",
+    **{f"CameraConfig.{f.name}": f"camera.{f.name}" for f in dataclasses.fields(CameraSpec)},
+    **{f"BeltConfig.{f.name}": f"belt.{f.name}" for f in dataclasses.fields(BeltSpec)},
+    "BinLayout.radius_m": "bins.radius_m", "BinLayout.angles_deg": "bins.angles_deg",
+    "BinLayout.size_m": "bins.height_m", "CellConfig.classes": "bins.classes", "GripperConfig.force_n": "grasp.force_n",
+}
+
+
+def _scenario_key(message: str) -> str:
+    field_name, _, rest = message.partition(":")
+    return f"{_CELL_KEYS.get(field_name, field_name)}:{rest}"
 
 
 # -- loading ---------------------------------------------------------------------------------

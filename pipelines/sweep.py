@@ -24,7 +24,6 @@ _RAY_EXPECTED = ("expected no value or 'local' (a private Ray instance on this m
 
 def _one(job: tuple) -> dict:
     scenario, seed, out_dir, video, detector_kind, calibration_file = job
-    # First import in a fresh worker: pipelines.episode loads torchvision before any EGL world exists.
     from pipelines.episode import run_episode
 
     return run_episode(scenario, seed, out_dir, video=video, detector_kind=detector_kind,

@@ -7,17 +7,16 @@ import pytest
 from app.grasp import GraspPose
 from app.sim.arm import top_down_pose
 from app.sim.world import World
-from pipelines.episode import CARRY_BELT_MARGIN_M, Episode, cell_config
 from pipelines.metrics import PickRecord
+from pipelines.pick_planner import CARRY_BELT_MARGIN_M, PickPlanner
 from pipelines.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
-def cell(tmp_path_factory):
-    scenario = load_scenario("default").replace(detector="oracle")
-    episode = Episode(scenario, 0, tmp_path_factory.mktemp("motion"), video=False)
-    with World(cell_config(scenario), rng=np.random.default_rng(0)) as world:
-        yield episode, world
+def cell():
+    scenario = load_scenario("default")
+    with World(scenario.cell, rng=np.random.default_rng(0)) as world:
+        yield PickPlanner(world, scenario.grasp), world
 
 
 def box_grasp(world, yaw_rad: float, width=0.05, length=0.06, height=0.06) -> GraspPose:
@@ -33,9 +32,9 @@ def record() -> PickRecord:
 
 @pytest.mark.parametrize("yaw_deg", range(-180, 180, 30))
 def test_a_box_at_any_yaw_is_grasped_on_the_home_branch(cell, yaw_deg):
-    episode, world = cell
+    planner, world = cell
     grasp = box_grasp(world, np.radians(yaw_deg))
-    T, T_above, q_above = episode._plan_grasp(world, grasp.T_base_tcp, grasp, record())
+    T, T_above, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
     assert T is not None
     # A quarter turn of the jaws always brings the yaw within 45 deg of home's: the wrist turns
     # little (a wrist flip, the failure this guards against, moves axes 4-6 by 2-5 rad).
@@ -45,9 +44,9 @@ def test_a_box_at_any_yaw_is_grasped_on_the_home_branch(cell, yaw_deg):
 
 
 def test_a_long_object_keeps_its_jaws_across_the_narrow_side(cell):
-    episode, world = cell
+    planner, world = cell
     grasp = box_grasp(world, 0.3, width=0.04, length=0.11)  # 0.11 + margin does not fit 0.12 open jaws
-    T, _, _ = episode._plan_grasp(world, grasp.T_base_tcp, grasp, record())
+    T, _, _ = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
     assert T is not None
     jaw = T[:3, 1]  # the jaws close along tcp y
     assert abs(float(jaw @ grasp.T_base_tcp[:3, 1])) == pytest.approx(1.0, abs=1e-9)
@@ -55,17 +54,17 @@ def test_a_long_object_keeps_its_jaws_across_the_narrow_side(cell):
 
 @pytest.mark.parametrize("bin_index", [0, 1])
 def test_the_carry_keeps_the_object_lifted_over_the_belt(cell, bin_index):
-    episode, world = cell
+    planner, world = cell
     grasp = box_grasp(world, 0.2)
-    T, _, q_above = episode._plan_grasp(world, grasp.T_base_tcp, grasp, record())
+    T, _, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
     lifted = world.arm.solver.solve(T_lift := _lifted(T), q_above)
     assert lifted.success
     world.arm.reset(lifted.q)
     drop = list(world.bins.values())[bin_index].drop_point
-    q_drop, reason = episode._carry_goal(world, drop)
+    q_drop, reason = planner.carry_goal(drop)
     assert q_drop is not None, reason
     np.testing.assert_allclose(world.chain.forward(q_drop)[:3, 3], drop, atol=1e-6)
-    path = episode._carry_path(world, lifted.q, q_drop)
+    path = planner.carry_path(lifted.q, q_drop)
     np.testing.assert_allclose(path.positions[-1], q_drop, atol=1e-12)
     for q in path.positions[::4]:
         p = world.chain.forward(q)[:3, 3]

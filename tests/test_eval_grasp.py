@@ -5,9 +5,6 @@ import json
 import numpy as np
 import pytest
 
-# torchvision pulls in triton, whose bundled LLVM segfaults when PyBullet's EGL plugin (Mesa
-# llvmpipe's LLVM) is already loaded: import it before any world is built (as eval-grasp does).
-import detectors.predictor  # noqa: F401
 import pipelines.perception
 from graspdemo.cli import main
 from pipelines.eval_grasp import EvalGraspConfig, evaluate_grasps, match_by_iou

@@ -66,7 +66,7 @@ def test_unknown_object_class_fails_before_building():
 
 
 @pytest.mark.parametrize(("build", "message"), [
-    (lambda: BeltConfig(speed_mps=-0.1), r"BeltConfig.speed_mps: got -0.1; expected a finite number >= 0"),
+    (lambda: BeltConfig(speed_mps=-0.1), r"BeltConfig.speed_mps: got -0.1; expected a number in \[0.0, 1.0\]"),
     (lambda: BeltConfig(length_m=2.0, spawn_offset_m=3.0), r"BeltConfig.spawn_offset_m: got 3.0"),
     (lambda: CellConfig(time_step_s=0.1), r"CellConfig.time_step_s: got 0.1"),
     (lambda: CellConfig(classes=("box", "box")), r"expected distinct class names"),

@@ -108,6 +108,9 @@ class BulletClient:
         loader = pkgutil.get_loader("eglRenderer")
         if loader is None:
             return False
+        # torchvision pulls in triton, whose bundled LLVM segfaults when imported after this plugin
+        # (Mesa llvmpipe's LLVM) has loaded: import it first, so one process can render and detect.
+        import torchvision  # noqa: F401
         with native_stdout_silenced():
             plugin = self.p.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.id)
         if plugin < 0:

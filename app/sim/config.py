@@ -11,7 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from app.kinematics.urdf_export import GRIPPER
+
 RENDERERS = ("auto", "egl", "tiny")
+MAX_BELT_SPEED_MPS = 1.0
+MAX_FINGER_FORCE_N = GRIPPER.finger_force  # the finger joints' effort limit in the gripper's URDF [N]
 JOINT1_XY_M = (-0.5130, -0.0411)  # the IRB 4600's joint 1 axis in the base frame (bT0 of the DH table)
 
 
@@ -74,6 +78,12 @@ def _non_negative(cls: str, name: str, value) -> None:
            "a finite number >= 0")
 
 
+def _range(cls: str, name: str, value, lo: float, hi: float, lo_open: bool = False) -> None:
+    ok = (isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+          and (value > lo if lo_open else value >= lo) and value <= hi)
+    _check(cls, name, value, ok, f"a number in {'(' if lo_open else '['}{lo}, {hi}]")
+
+
 def _vector(cls: str, name: str, value, width: int) -> None:
     ok = (isinstance(value, tuple | list) and len(value) == width
           and all(isinstance(v, int | float) and math.isfinite(v) for v in value))
@@ -116,10 +126,13 @@ class BeltConfig:
 
     def __post_init__(self):
         c = "BeltConfig"
-        for name in ("length_m", "width_m", "top_height_m", "thickness_m"):
+        for name in ("length_m", "width_m", "thickness_m"):
             _positive(c, name, getattr(self, name))
-        _non_negative(c, "speed_mps", self.speed_mps)
+        _range(c, "top_height_m", self.top_height_m, 0.2, 1.5)
+        _range(c, "speed_mps", self.speed_mps, 0.0, MAX_BELT_SPEED_MPS)
         _vector(c, "centre_xy_m", self.centre_xy_m, 2)
+        for v in self.centre_xy_m:
+            _range(c, "centre_xy_m", v, -3.0, 3.0)
         _check(c, "spawn_offset_m", self.spawn_offset_m, 0 <= self.spawn_offset_m < self.length_m,
                f"0 <= value < length_m ({self.length_m})")
         _check(c, "pick_offset_m", self.pick_offset_m, abs(self.pick_offset_m) < self.length_m / 2,
@@ -155,16 +168,15 @@ class CameraConfig:
         c = "CameraConfig"
         for name in ("eye_m", "target_m", "up"):
             _vector(c, name, getattr(self, name), 3)
-        _check(c, "fovy_deg", self.fovy_deg, isinstance(self.fovy_deg, int | float) and 1 <= self.fovy_deg <= 170,
-               "a number in [1, 170]")
+        _range(c, "fovy_deg", self.fovy_deg, 10.0, 120.0)
         for name in ("width_px", "height_px"):
             v = getattr(self, name)
             _check(c, name, v, isinstance(v, int) and 16 <= v <= 4096, "an integer in [16, 4096]")
         _positive(c, "near_m", self.near_m)
         _check(c, "far_m", self.far_m, isinstance(self.far_m, int | float) and self.far_m > self.near_m,
                f"a number > near_m ({self.near_m})")
-        _non_negative(c, "depth_noise_m_at_1m", self.depth_noise_m_at_1m)
-        _non_negative(c, "rgb_noise_std", self.rgb_noise_std)
+        _range(c, "depth_noise_m_at_1m", self.depth_noise_m_at_1m, 0.0, 0.05)
+        _range(c, "rgb_noise_std", self.rgb_noise_std, 0.0, 50.0)
         _check(c, "renderer", self.renderer, self.renderer in RENDERERS, f"one of {', '.join(RENDERERS)}")
 
 
@@ -183,9 +195,14 @@ class BinLayout:
 
     def __post_init__(self):
         c = "BinLayout"
-        _positive(c, "radius_m", self.radius_m)
+        _range(c, "radius_m", self.radius_m, 0.4, 2.2)
         _check(c, "angles_deg", self.angles_deg, len(self.angles_deg) >= 1, "at least one angle")
+        for a in self.angles_deg:
+            _range(c, "angles_deg", a, -360.0, 360.0)
         _vector(c, "size_m", self.size_m, 3)
+        for v in self.size_m[:2]:
+            _positive(c, "size_m", v)
+        _range(c, "size_m", self.size_m[2], 0.05, 1.0)  # the height
         _positive(c, "wall_m", self.wall_m)
 
 
@@ -234,7 +251,7 @@ class ArmConfig:
 
     def __post_init__(self):
         c = "ArmConfig"
-        _check(c, "speed_fraction", self.speed_fraction, 0 < self.speed_fraction <= 1, "a number in (0, 1]")
+        _range(c, "speed_fraction", self.speed_fraction, 0.0, 1.0, lo_open=True)
         for name in ("position_gain", "velocity_gain", "settle_tolerance_rad", "settle_speed_rad_s",
                      "waypoint_spacing_m", "waypoint_spacing_rad", "max_waypoint_jump_rad"):
             _positive(c, name, getattr(self, name))
@@ -248,7 +265,8 @@ class ArmConfig:
 
 @dataclass(frozen=True)
 class GripperConfig:
-    """Parallel jaw: force_n squeezes each finger (<= the URDF's 200 N effort); speed in [m/s]."""
+    """Parallel jaw: force_n squeezes each finger (at most MAX_FINGER_FORCE_N, the finger joints'
+    effort limit in the URDF); speed in [m/s]."""
 
     force_n: float = 100.0
     speed_mps: float = 0.2
@@ -257,8 +275,7 @@ class GripperConfig:
 
     def __post_init__(self):
         c = "GripperConfig"
-        _check(c, "force_n", self.force_n, isinstance(self.force_n, int | float) and 0 < self.force_n <= 200,
-               "a number in (0, 200] (the finger joints' effort limit)")
+        _range(c, "force_n", self.force_n, 0.0, MAX_FINGER_FORCE_N, lo_open=True)
         _positive(c, "speed_mps", self.speed_mps)
         _check(c, "max_steps", self.max_steps, isinstance(self.max_steps, int) and self.max_steps > 0,
                "an integer > 0")

@@ -20,7 +20,7 @@ import numpy as np
 
 from app.kinematics.urdf_export import GRIPPER
 from app.sim.client import BulletClient
-from app.sim.config import GripperConfig
+from app.sim.config import MAX_FINGER_FORCE_N, GripperConfig
 
 # The finger tips reach this far past the TCP along the approach axis [m] (palm + finger - TCP depth).
 FINGERTIP_BEYOND_TCP_M = GRIPPER.palm_size[2] + GRIPPER.finger_size[2] - GRIPPER.tcp_depth
@@ -29,6 +29,7 @@ CLOSED_EMPTY_M = 0.002  # finger opening below which a closed gripper holds noth
 PAD_STIFFNESS_N_PER_M = 1e6
 PAD_DAMPING_N_S_PER_M = 2e3
 SETTLED_SPEED_MPS = 1e-3
+OPENING_TOLERANCE_M = 1e-4  # a finger move is done within this of its target opening
 # Torsional friction of the pads, about the closing axis: what keeps an object gripped off its
 # centre of mass from pivoting between the jaws during the carry (then wedging them at release).
 # The URDF's 0.1 let boxes gripped 5-12 mm off-centre (depth noise) pivot; 0.5 halved those drops.
@@ -108,15 +109,15 @@ class Gripper:
             p.setCollisionFilterPair(self.body, body, link, other_link, 1, physicsClientId=self.sim.id)
         for k in range(1, self.config.max_steps + 1):
             self._step()
-            if abs(self.opening() - target) < 1e-4 and self._speed() < SETTLED_SPEED_MPS:
+            if abs(self.opening() - target) < OPENING_TOLERANCE_M and self._speed() < SETTLED_SPEED_MPS:
                 return GripResult(self.opening(), self.held_body(), k)
         return GripResult(self.opening(), self.held_body(), self.config.max_steps)
 
     def close(self, force_n: float | None = None) -> GripResult:
         """Close with ``force_n`` per finger (default the config's) until the fingers stop."""
         force = self.config.force_n if force_n is None else float(force_n)
-        if not 0 < force <= 200.0:
-            raise ValueError(f"gripper force_n: got {force!r}; expected a number in (0, 200] N")
+        if not 0 < force <= MAX_FINGER_FORCE_N:
+            raise ValueError(f"gripper force_n: got {force!r}; expected a number in (0, {MAX_FINGER_FORCE_N}] N")
         p = self.sim.p
         p.setJointMotorControlArray(self.body, self.fingers, p.VELOCITY_CONTROL,
                                     targetVelocities=[-self.config.speed_mps] * 2, forces=[force] * 2,

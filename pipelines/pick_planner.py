@@ -1,0 +1,208 @@
+"""Where the arm goes in a pick: the grasp pose it can reach on its home branch, and the carry.
+
+Pure planning against the cell's kinematic model (the chain, the belt's and bins' geometry, the
+arm's collision check at a configuration): it moves nothing. The controller
+(pipelines/pick_controller.py) executes what it returns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
+from app.spatial import rot_z
+from pipelines.metrics import PickRecord
+
+# The wrist (link5's housing) reaches 25 mm below the TCP in a top-down pose (measured from its
+# AABB at the pick zone): the TCP may go at most this far below an object's top, or the wrist
+# knocks the object over (seen: tall cylinders tipped during the descend).
+MAX_TCP_BELOW_TOP_M = 0.012
+MIN_ARM_CLEARANCE_M = 0.01  # arm links to belt, bins and floor at the grasp configuration
+YAW_STEP_RAD = np.radians(15.0)  # jaw-yaw continuation step of the grasp planning
+CARRY_IK_STEP_M = 0.05  # continuation step of the drop pose's IK
+CARRY_BELT_MARGIN_M = 0.15  # the held object stays lifted until the TCP is this far off the belt
+JAW_MARGIN_M = 0.02  # open jaws this much wider than the side they close across (perception errors)
+# A continuation step whose solution moves any axis further than this has jumped to another IK
+# branch: the step is refused.
+MAX_JOINT_JUMP_RAD = 0.5
+
+
+class PickPlanner:
+    """Grasp and carry planning for one cell. ``world``: the cell (its chain, arm solver, belt,
+    bins and collision check); ``settings``: the scenario's [grasp] table (GraspSpec)."""
+
+    def __init__(self, world, settings):
+        self.world = world
+        self.settings = settings
+        self._T_ready = None
+
+    def grasp_pose(self, obj) -> np.ndarray:
+        """The perceived grasp with the finger tips kept above the belt and the wrist above the
+        object's top."""
+        T = obj.grasp.T_base_tcp.copy()
+        floor_z = self.world.conveyor.pick_point[2] + FINGERTIP_BEYOND_TCP_M + self.settings.fingertip_clearance_m
+        T[2, 3] = max(T[2, 3], floor_z, obj.grasp.top_z_m - MAX_TCP_BELOW_TOP_M)
+        return T
+
+    def pick_ready_q(self) -> np.ndarray:
+        """The reference every grasp is solved near: home (beside the pick zone, TCP down)."""
+        q_home = np.array(self.world.config.arm.home_q)
+        self._T_ready = self.world.chain.forward(q_home)
+        return q_home
+
+    def plan_grasp(self, T: np.ndarray, grasp, rec: PickRecord):
+        """(T_grasp, T_above, q_above) for the best of the equivalent jaw directions: the
+        perceived one and its half turn (a parallel jaw is symmetric), and, when the object's
+        length also fits between the open jaws with JAW_MARGIN_M to spare, the two quarter turns
+        (the jaws across the long side). Each is kept if the arm clears the belt and bins at the
+        grasp; the one nearest home wins. (None, None, None) when none works.
+
+        Each is reached by continuation: the home pose moved above the object (home's jaw yaw),
+        then the jaw turned to its yaw in steps of at most YAW_STEP_RAD, every solve seeded from
+        the last. No single axis turns the jaw about the vertical in this arm's top-down poses
+        (axis 6 is horizontal there; axes 4-6 share the turn), and solving the turned pose from
+        home in one go reached other branches: wrist flips whose carry flung the object out of
+        the fingers. Along the home branch the jaw turns only about -80..+45 deg before axis 4
+        meets its limit or the elbow changes branch: the quarter turns keep every box inside it."""
+        top_z_m = grasp.top_z_m
+        arm = self.world.arm
+        q_ref = self.pick_ready_q()
+        T_ready_above = self._T_ready.copy()
+        T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M)
+                                + self.settings.approach_height_m]
+        ready = arm.solver.solve(T_ready_above, q_ref)
+        rec.ik_iterations += int(ready.iterations)
+        if not ready.success:
+            return None, None, None
+        yaw_ready = float(np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
+        turns = [0.0, np.pi]
+        if grasp.length_m + JAW_MARGIN_M <= 2 * self.world.gripper.travel_m:
+            turns += [np.pi / 2, -np.pi / 2]
+        options, candidates = [], []
+        for turn in turns:
+            Tg = T.copy()
+            Tg[:3, :3] = rot_z(turn) @ T[:3, :3]
+            Ta = Tg.copy()  # the finger tips approach_height_m above the object's top
+            Ta[2, 3] = T_ready_above[2, 3]
+            dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0])) - yaw_ready
+            dyaw = (dyaw + np.pi) % (2 * np.pi) - np.pi
+            candidates.append((turn, Tg, Ta, dyaw))
+        for continuation in (True, False):
+            for turn, Tg, Ta, dyaw in candidates:
+                self._grasp_option(q_ref, ready.q, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec,
+                                   options, continuation)
+            if options:
+                break
+        if not options:
+            return None, None, None
+        _, Tg, Ta, ik, width = min(options, key=lambda o: o[0])
+        rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
+        rec.grasp_width_m = float(width)
+        return Tg, Ta, ik.q
+
+    def _grasp_option(self, q_ref, q_ready, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec,
+                      options, continuation: bool) -> None:
+        """Solve one jaw direction (see plan_grasp) and append it to ``options`` when it works.
+        Without ``continuation`` (the fallback when no direction works along the home branch),
+        the turned pose is solved straight from the home branch above the object; the carry then
+        stays on whatever branch that reaches (it turns about axis 1, see carry_goal)."""
+        arm = self.world.arm
+        q = np.asarray(q_ready, dtype=float)
+        if continuation:
+            for yaw in np.linspace(0.0, dyaw, 1 + max(1, int(np.ceil(abs(dyaw) / YAW_STEP_RAD))))[1:]:
+                Tk = T_ready_above.copy()
+                Tk[:3, :3] = rot_z(yaw) @ T_ready_above[:3, :3]
+                ik_a = arm.solver.solve(Tk, q)
+                rec.ik_iterations += int(ik_a.iterations)
+                if not ik_a.success or np.max(np.abs(ik_a.q - q)) > 4 * YAW_STEP_RAD:
+                    return
+                q = ik_a.q
+        ik_a = arm.solver.solve(Ta, q)  # the exact perceived orientation (a near-top-down pose)
+        rec.ik_iterations += int(ik_a.iterations)
+        if not ik_a.success:
+            return
+        ik_g = arm.solver.solve(Tg, ik_a.q)
+        rec.ik_iterations += int(ik_g.iterations)
+        if not ik_g.success or np.max(np.abs(ik_g.q - ik_a.q)) > MAX_JOINT_JUMP_RAD:
+            return
+        if self.world.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
+            return
+        width = grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m
+        options.append((float(np.max(np.abs(ik_a.q - q_ref))), Tg, Ta, ik_a, width))
+
+
+    def carry_path(self, q_start, q_goal, waypoints: int = 48):
+        """Joint path to the bin that keeps the held object at its lifted height while it is over
+        the belt: axis 1 turns evenly along the path, the other axes (which lower the TCP to the
+        drop height) wait until the TCP has left the belt's footprint by CARRY_BELT_MARGIN_M, then
+        blend in (smoothstep). A straight joint move lowered the object during the whole turn and
+        swept it through the next objects coming down the belt. One quintic time scaling over the
+        path, as fast as the axis limits allow (axis 1's turn sets it)."""
+        from app.sim.trajectory import waypoint_path
+
+        arm = self.world.arm
+        q0, q1 = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+        for s in np.linspace(0.0, 1.0, 97):
+            q = q0.copy()
+            q[0] += s * (q1[0] - q0[0])
+            if not self.world.conveyor.over(self.world.chain.forward(q)[:3, 3], CARRY_BELT_MARGIN_M):
+                s_clear = float(s)
+                break
+        else:
+            s_clear = 0.0  # the bin itself is over the belt: nothing to keep clear of
+        S = np.linspace(0.0, 1.0, waypoints + 1)
+        u = np.clip((S - s_clear) / max(1e-9, 1.0 - s_clear), 0.0, 1.0)
+        blend = u * u * (3.0 - 2.0 * u)
+        W = q0 + blend[:, None] * (q1 - q0)
+        W[:, 0] = q0[0] + S * (q1[0] - q0[0])
+        return waypoint_path(W, arm.velocity_limits, self.world.config.time_step_s, 0.0, arm.config.speed_fraction)
+
+    def carry_goal(self, drop_point) -> tuple[np.ndarray | None, str]:
+        """Joints that put the TCP at ``drop_point`` (3,) [m], on the branch the arm is on: the
+        current pose turned about axis 1 towards the bin (same orientation relative to the arm,
+        so the wrist hardly moves), then moved over the bin at that height and down to the drop
+        point in CARRY_IK_STEP_M steps, each solve seeded from the last; where the branch cannot go
+        down all the way (the wrist meets a limit), it releases from the lowest point it reached
+        over the bin. Solving the drop pose from the lifted joints alone (or from the turned joints
+        in one go) reached other branches (wrist turns of up to 4.6 rad: objects flung out of the
+        fingers, and 1.8-2.0 s carries)."""
+        arm = self.world.arm
+        q_now = arm.target.copy()
+        frames, T_now = self.world.chain.joint_frames(q_now)
+        axis_xy = frames[0][:2, 3]
+        drop = np.asarray(drop_point, dtype=float)
+        turn = (np.arctan2(drop[1] - axis_xy[1], drop[0] - axis_xy[0])
+                - np.arctan2(T_now[1, 3] - axis_xy[1], T_now[0, 3] - axis_xy[0]))
+        turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
+        T_goal = np.eye(4)
+        T_goal[:3, :3] = rot_z(turn) @ T_now[:3, :3]
+        T_goal[:3, 3] = drop
+        seeds = []
+        for k in (0.0, -2 * np.pi, 2 * np.pi):  # axis 1 may have to go the long way round its limits
+            seed = q_now.copy()
+            seed[0] += turn + k
+            if self.world.chain.lower[0] <= seed[0] <= self.world.chain.upper[0]:
+                seeds.append(seed)
+        start = (T_goal[:3, :3] @ T_now[:3, :3].T) @ (T_now[:3, 3] - np.array([*axis_xy, 0.0]))
+        start += np.array([*axis_xy, 0.0])  # the TCP turned with axis 1: what each seed reaches exactly
+        above = np.array([drop[0], drop[1], max(start[2], drop[2])])
+        def segment(a, b) -> list[np.ndarray]:  # points every CARRY_IK_STEP_M at most, a excluded, b included
+            n = max(1, int(np.ceil(np.linalg.norm(b - a) / CARRY_IK_STEP_M)))
+            return [a + k / n * (b - a) for k in range(1, n + 1)]
+
+        points = segment(start, above)
+        across = len(points)  # the first `across` points bring the TCP over the bin at the lifted height
+        points += segment(above, drop)
+        for seed in seeds:
+            q, reached = seed, 0
+            for point in points:
+                T_k = T_goal.copy()
+                T_k[:3, 3] = point
+                result = arm.solver.solve(T_k, q)
+                if not result.success or np.max(np.abs(result.q - q)) > MAX_JOINT_JUMP_RAD:
+                    break
+                q, reached = result.q, reached + 1
+            if reached >= across:  # over the bin (down to the drop point, or as low as this branch reaches)
+                return q, ""
+        return None, "IK: no solution over the bin on the arm's branch"
+
