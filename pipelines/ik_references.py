@@ -1,14 +1,19 @@
 """External IK references for the benchmark: TRAC-IK (pytracik) and PyBullet's iterated IK.
 
-Both need a URDF. TRAC-IK (KDL) mishandles a root link that carries inertia, so it gets a copy
-of the URDF with a massless root link added and ``safety_controller`` soft limits removed (KDL
-otherwise reads them as zero-width limits for pybullet_data's Panda).
+Both need a URDF. TRAC-IK (KDL) mishandles a root link that carries inertia, so when the chain's
+base is the URDF's root it gets a copy of the URDF with a massless root link added above it;
+when the base already has a parent (a ``world`` link, as in the ROS UR5 URDF) the copy is left
+with its own root, since a second root would make KDL refuse the tree. ``safety_controller``
+soft limits are removed (KDL otherwise reads them as zero-width limits for pybullet_data's Panda).
+Both references' answers for unbounded (continuous) joints are reported as the equivalent angle
+nearest the seed, like the production solver's.
 """
 
 from __future__ import annotations
 
 import re
 import tempfile
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -18,17 +23,26 @@ from app.ik.result import IKResult, make_result
 IK_ROOT = "ik_bench_root"
 
 
-def kdl_friendly_urdf(urdf: Path, base_link: str, out_dir: Path) -> Path:
+def _has_parent_joint(text: str, link: str) -> bool:
+    root = ET.fromstring(text)
+    return any(child.get("link") == link for child in root.findall("joint/child"))
+
+
+def kdl_friendly_urdf(urdf: Path, base_link: str, out_dir: Path) -> tuple[Path, str]:
+    """(path of the KDL copy of ``urdf``, the link TRAC-IK's chain starts from)."""
     text = Path(urdf).read_text()
     text = re.sub(r"<safety_controller[^>]*/>", "", text)
+    path = Path(out_dir) / f"{Path(urdf).stem}_kdl.urdf"
+    if _has_parent_joint(text, base_link):
+        path.write_text(text)
+        return path, base_link
     root = (f'<link name="{IK_ROOT}"/><joint name="{IK_ROOT}_joint" type="fixed">'
             f'<parent link="{IK_ROOT}"/><child link="{base_link}"/></joint>')
     text, count = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + root, text, count=1)
     if count != 1:
         raise ValueError(f"{urdf}: no <robot> element found")
-    path = Path(out_dir) / f"{Path(urdf).stem}_kdl.urdf"
     path.write_text(text)
-    return path
+    return path, IK_ROOT
 
 
 class TracIKReference:
@@ -42,8 +56,8 @@ class TracIKReference:
         self.chain = chain
         self.epsilon = epsilon
         self._tmp = tempfile.TemporaryDirectory()
-        path = kdl_friendly_urdf(urdf, chain.base_link, Path(self._tmp.name))
-        self._ik = TracIK(IK_ROOT, chain.tip_link, str(path), timeout=timeout_s, epsilon=epsilon,
+        path, base = kdl_friendly_urdf(urdf, chain.base_link, Path(self._tmp.name))
+        self._ik = TracIK(base, chain.tip_link, str(path), timeout=timeout_s, epsilon=epsilon,
                           solver_type="Speed")
         if self._ik.dof != chain.dof:
             raise ValueError(f"trac-ik: chain has {self._ik.dof} joints, expected {chain.dof}")
@@ -52,7 +66,7 @@ class TracIKReference:
         q = self._ik.ik(T_target[:3, 3], T_target[:3, :3], seed)
         ok = q is not None
         self.last_claimed = ok
-        q = np.asarray(q, dtype=float) if ok else np.asarray(seed, dtype=float)
+        q = self.chain.wrap_unbounded(q, seed) if ok else np.asarray(seed, dtype=float)
         # Judged on the common measures at its own epsilon, like every other solver.
         return make_result(self.name, self.chain, T_target, q, 0, self.epsilon, self.epsilon) if ok else \
             make_result(self.name, self.chain, T_target, q, 0, -1.0, -1.0)
@@ -89,6 +103,11 @@ class PyBulletReference:
         self.joint_ids = [info[name] for name in chain.joint_names]
         self.movable = client.movable_joint_indices(self.body)
         self.tip_id = client.link_index(self.body, chain.tip_link)
+        # The chain's poses are in its base frame; PyBullet's in the frame of the URDF's root.
+        # The base sits above every chain joint, so its pose does not move during a solve.
+        base_id = client.link_index(self.body, chain.base_link)
+        self.T_world_base = np.eye(4) if base_id == -1 else client.link_pose(self.body, base_id)
+        self.T_base_world = np.linalg.inv(self.T_world_base)
         lo, hi = chain.sampling_limits()
         order = {j: k for k, j in enumerate(self.joint_ids)}
         # PyBullet wants one limit entry per movable joint of the whole body.
@@ -100,13 +119,14 @@ class PyBulletReference:
     def solve(self, T_target: np.ndarray, seed: np.ndarray, tolerance: float = 1e-5) -> IKResult:
         from app.ik.result import converged
 
-        pos = T_target[:3, 3].tolist()
-        quat = self.client.matrix_to_quaternion(T_target[:3, :3])
+        T_world_target = self.T_world_base @ T_target
+        pos = T_world_target[:3, 3].tolist()
+        quat = self.client.matrix_to_quaternion(T_world_target[:3, :3])
         q = np.asarray(seed, dtype=float).copy()
         it = 0
         for it in range(1, self.max_iterations + 1):
             self.client.set_joint_positions(self.body, self.joint_ids, q)
-            T = self.client.link_pose(self.body, self.tip_id)
+            T = self.T_base_world @ self.client.link_pose(self.body, self.tip_id)
             if converged(T_target, T, tolerance):
                 it -= 1
                 break
@@ -116,4 +136,5 @@ class PyBulletReference:
             sol = self.client.inverse_kinematics(self.body, self.tip_id, pos, quat, self.lower, self.upper,
                                                  self.ranges, rest)
             q = np.array([sol[m] for m in self.index_in_movable])
+        q = self.chain.wrap_unbounded(q, seed)
         return make_result(self.name, self.chain, T_target, q, it, tolerance, tolerance)

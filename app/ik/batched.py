@@ -59,9 +59,12 @@ def _log_rotation_error(R_target: np.ndarray, R: np.ndarray) -> tuple[np.ndarray
 
 
 def _project(chain, Q: np.ndarray) -> np.ndarray:
+    """Wrap revolute joints whose finite range spans a full turn; clamp the rest (inf clamps nothing)."""
     lo, hi = chain.lower, chain.upper
-    full_turn = (chain.joint_types == REVOLUTE) & (hi - lo >= 2 * np.pi - 1e-12)
-    wrapped = np.where(full_turn, lo + np.mod(Q - lo, 2 * np.pi), Q)
+    with np.errstate(invalid="ignore"):  # inf - inf for unbounded joints: not a full turn
+        full_turn = (chain.joint_types == REVOLUTE) & (hi - lo >= 2 * np.pi - 1e-12) & np.isfinite(hi - lo)
+    start = np.where(full_turn, lo, 0.0)  # finite everywhere: no inf - inf below
+    wrapped = start + np.mod(Q - start, 2 * np.pi)
     return np.where(full_turn, wrapped, np.clip(Q, lo, hi))
 
 
@@ -85,6 +88,7 @@ def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = 
     backend "compiled": the production kernel in one parallel compiled loop over the batch
     (numba prange; identical per-target results to :class:`ProductionSolver`);
     backend "numpy": every iteration is one set of vectorised array operations over the batch.
+    Unbounded (continuous) revolute joints run free and come back within +-pi of their seed.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend: unknown {backend!r}; valid are {list(BACKENDS)}")
@@ -100,6 +104,8 @@ def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = 
         raise ValueError(f"targets: {bad.size} are not rigid transforms (first at index {bad[0]})")
     tolerance = check_positive(tolerance, "tolerance")
     max_iterations = check_count(max_iterations, "max_iterations")
+    if chain.dof < 1:
+        raise ValueError(f"chain {chain.name}: has no movable joint; nothing to solve for")
     N, n = T_targets.shape[0], chain.dof
     rng = rng if rng is not None else np.random.default_rng(0)
     lo, hi = chain.sampling_limits()
@@ -114,6 +120,7 @@ def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = 
         return _solve_compiled(chain, T_targets, Q, rng, tolerance, max_iterations, attempt_iterations, damping,
                                check_count(restarts, "restarts", 0))
 
+    Q_seed = Q.copy()
     out_q = Q.copy()
     out_ok = np.zeros(N, dtype=bool)
     out_it = np.zeros(N, dtype=np.int64)
@@ -160,7 +167,7 @@ def solve_batch(chain, T_targets, seeds=None, rng: np.random.Generator | None = 
             dst[acc] = src[acc]
         mu = np.where(acc, np.maximum(mu * 0.3, 1e-6), mu * 10.0)
         stall = np.where(acc & (cost_t < 0.98 * cost), 0, stall + 1)
-    return BatchIKResult(out_q, out_ok, out_it, out_pos, out_ang)
+    return BatchIKResult(chain.wrap_unbounded(out_q, Q_seed), out_ok, out_it, out_pos, out_ang)
 
 
 def _solve_compiled(chain, T_targets, Q, rng, tolerance, max_iterations, attempt_iterations, damping, restarts):

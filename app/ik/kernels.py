@@ -151,17 +151,29 @@ def pose_error(T_target, tip, e):
 
 @njit(cache=True)
 def project_to_limits(types, lower, upper, q):
-    """Wrap revolute joints whose range spans a full turn; clamp everything else."""
+    """Wrap revolute joints whose finite range spans a full turn; clamp everything else.
+
+    An infinite limit clamps nothing, so unbounded (continuous) joints run free.
+    """
     n = types.shape[0]
     for i in range(n):
         lo = lower[i]
         hi = upper[i]
-        if types[i] == 0 and hi - lo >= TWO_PI - 1e-12:
+        if types[i] == 0 and hi - lo >= TWO_PI - 1e-12 and math.isfinite(hi - lo):
             q[i] = lo + ((q[i] - lo) % TWO_PI)
         elif q[i] < lo:
             q[i] = lo
         elif q[i] > hi:
             q[i] = hi
+
+
+@njit(cache=True)
+def wrap_to_seed(types, lower, upper, seed, q):
+    """Move unbounded revolute joints by whole turns to within +-pi of the seed (same pose)."""
+    n = types.shape[0]
+    for i in range(n):
+        if types[i] == 0 and not math.isfinite(lower[i]) and not math.isfinite(upper[i]):
+            q[i] = seed[i] + ((q[i] - seed[i] + math.pi) % TWO_PI) - math.pi
 
 
 @njit(cache=True)
@@ -215,6 +227,7 @@ def solve(fixed, types, axes, lower, upper, T_target, seed, restart_seeds,
     e_trial = np.empty(6)
     q = seed.copy()
     project_to_limits(types, lower, upper, q)
+    q_seed = q.copy()
     q_trial = np.empty(n)
     q_best = q.copy()
     best_cost = 1e300
@@ -235,11 +248,14 @@ def solve(fixed, types, axes, lower, upper, T_target, seed, restart_seeds,
             best_ang = ang
             q_best[:] = q
         if pos <= tol_position and ang <= tol_angle:
+            wrap_to_seed(types, lower, upper, q_seed, q_best)
             return q_best, True, iterations, restarts, best_pos, best_ang
         if iterations >= max_iterations:
+            wrap_to_seed(types, lower, upper, q_seed, q_best)
             return q_best, False, iterations, restarts, best_pos, best_ang
         if attempt_it >= attempt_iterations or stall >= 8:
             if restarts >= restart_seeds.shape[0]:
+                wrap_to_seed(types, lower, upper, q_seed, q_best)
                 return q_best, False, iterations, restarts, best_pos, best_ang
             q[:] = restart_seeds[restarts]
             project_to_limits(types, lower, upper, q)

@@ -4,8 +4,10 @@ Beyond the paper: the step is Levenberg-Marquardt damped (lambda grows with the 
 every rejected step, so singular configurations give small safe steps instead of a blown-up
 pseudo-inverse); the orientation error is the rotation vector log(R_d R^T), whose Jacobian does
 not vanish at the root, so convergence is quadratic in orientation too; joints are wrapped or
-clamped into their limits after every step; stalled attempts restart from seeded random
-configurations; the whole solve is bounded by an iteration budget.
+clamped into their limits after every step; unbounded (continuous) joints run free, are
+seeded and restarted within +-pi, and come back as the equivalent angle nearest the seed;
+stalled attempts restart from seeded random configurations; the whole solve is bounded by an
+iteration budget.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ class ProductionSolver:
     def __init__(self, chain, tolerance: float = DEFAULT_TOLERANCE, max_iterations: int = DEFAULT_MAX_ITERATIONS,
                  attempt_iterations: int = DEFAULT_ATTEMPT_ITERATIONS, restarts: int = DEFAULT_RESTARTS,
                  damping: float = DEFAULT_DAMPING, rng: np.random.Generator | None = None):
+        if chain.dof < 1:
+            raise ValueError(f"chain {chain.name}: has no movable joint; nothing to solve for")
         self.chain = chain
         self.tolerance = check_positive(tolerance, "tolerance")
         self.max_iterations = check_count(max_iterations, "max_iterations")

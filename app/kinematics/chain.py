@@ -62,6 +62,14 @@ class Chain:
             arr = np.array(getattr(self, key), dtype=np.int64 if key == "joint_types" else float)
             arr.setflags(write=False)
             object.__setattr__(self, key, arr)
+        for key in ("axes", "fixed"):
+            if not np.all(np.isfinite(getattr(self, key))):
+                raise ValueError(f"Chain {self.name}: {key} contains non-finite values")
+        for i, jname in enumerate(self.joint_names):
+            lo, hi = self.lower[i], self.upper[i]
+            if np.isnan(lo) or np.isnan(hi) or lo > hi:
+                raise ValueError(f"Chain {self.name}: joint {jname!r} has limits [{lo:g}, {hi:g}]; "
+                                 "expected lower <= upper, no NaN")
 
     @property
     def dof(self) -> int:
@@ -73,11 +81,44 @@ class Chain:
         lo, hi = self.sampling_limits()
         return 0.5 * (lo + hi)
 
+    @property
+    def unbounded(self) -> np.ndarray:
+        """(n,) bool: joints without limits on either side (continuous joints)."""
+        return ~np.isfinite(self.lower) & ~np.isfinite(self.upper)
+
     def sampling_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Finite limits for sampling: unbounded (continuous) joints get +-pi."""
-        lo = np.where(np.isfinite(self.lower), self.lower, -np.pi)
-        hi = np.where(np.isfinite(self.upper), self.upper, np.pi)
+        """Finite limits for sampling and seeding: unbounded (continuous) joints get +-pi; a joint
+        bounded on one side only gets one turn [rad] (or 2 pi [m]) beyond its finite limit."""
+        lo_ok, hi_ok = np.isfinite(self.lower), np.isfinite(self.upper)
+        lo = np.where(lo_ok, self.lower, np.where(hi_ok, self.upper - 2 * np.pi, -np.pi))
+        hi = np.where(hi_ok, self.upper, np.where(lo_ok, self.lower + 2 * np.pi, np.pi))
         return lo, hi
+
+    def wrap_unbounded(self, q, reference) -> np.ndarray:
+        """q with every unbounded revolute joint moved by whole turns to within +-pi of ``reference``
+        (the same configuration; the equivalent nearest the seed). q, reference: (n,) or (N, n)."""
+        q = np.array(q, dtype=float)
+        free = self.unbounded & (self.joint_types == REVOLUTE)
+        if np.any(free):
+            ref = np.broadcast_to(np.asarray(reference, dtype=float), q.shape)
+            d = q[..., free] - ref[..., free]
+            q[..., free] = ref[..., free] + (d + np.pi) % (2 * np.pi) - np.pi
+        return q
+
+    def limit_violations(self, q, slack: float = 0.0) -> list[int]:
+        """Indices of the joints of (n,) q outside their limits by more than ``slack``."""
+        q = np.asarray(q, dtype=float)
+        return np.flatnonzero((q < self.lower - slack) | (q > self.upper + slack)).tolist()
+
+    def check_within_limits(self, q, name: str = "q", slack: float = 1e-12) -> np.ndarray:
+        """:meth:`check_q`, then ValueError naming the first joint outside its limits (where it has any)."""
+        arr = self.check_q(q, name)
+        bad = self.limit_violations(arr, slack)
+        if bad:
+            i = bad[0]
+            raise ValueError(f"{name}: joint {self.joint_names[i]!r} = {arr[i]:g} is outside its limits "
+                             f"[{self.lower[i]:g}, {self.upper[i]:g}] ({len(bad)} joint(s) outside)")
+        return arr
 
     def random_configurations(self, rng: np.random.Generator, count: int) -> np.ndarray:
         """(count, n) joint vectors drawn uniformly within the limits."""
