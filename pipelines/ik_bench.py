@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from app.ik.batched import solve_batch
-from app.ik.conventional import solve_conventional
+from app.ik.conventional import solve_conventional, solve_conventional_scaled
 from app.ik.production import ProductionSolver
 from app.ik.proposed import solve_proposed
 from app.ik.result import IKResult
@@ -29,6 +29,8 @@ from app.kinematics import load_robot, robot_urdf
 TOLERANCES = (1e-5, 1e-10)
 SEED_MODES = ("nominal", "random-restarts")
 PAPER_MAX_ITERATIONS = 100
+HALF_STEP = 0.5  # alpha of conventional-half-step
+PAPER_METHODS = ("conventional", "conventional-scaled", "conventional-half-step", "proposed", "symbolic")
 RESTART_ATTEMPTS = 3  # random seeds for solvers without restarts of their own (random-restarts mode)
 LIMIT_SLACK = 1e-9
 
@@ -40,7 +42,8 @@ class BenchConfig:
     paper_poses: int = 100  # numpy paper methods and PyBullet are slow: a subsample of the same targets
     symbolic_poses: int = 10  # 20 ms per iteration: nominal seeds only
     seed: int = 0
-    solvers: tuple[str, ...] = ("production", "trac-ik", "pybullet", "conventional", "proposed", "symbolic")
+    solvers: tuple[str, ...] = ("production", "trac-ik", "pybullet", "conventional", "conventional-scaled",
+                                "conventional-half-step", "proposed", "symbolic")
     batched: bool = True
     tolerances: tuple[float, ...] = TOLERANCES
     seed_modes: tuple[str, ...] = SEED_MODES
@@ -96,7 +99,14 @@ def _make_solver(name: str, chain, urdf: Path, tolerance: float, seed_mode: str,
 
         ref = PyBulletReference(chain, urdf, sim)
         return _with_restarts(lambda T, s: ref.solve(T, s, tolerance), chain, rng, seed_mode)
-    paper = {"conventional": solve_conventional, "proposed": solve_proposed, "symbolic": solve_symbolic}[name]
+    paper = {
+        "conventional": solve_conventional,  # eq. 29 as printed, alpha = 1
+        "conventional-scaled": solve_conventional_scaled,  # half of eq. 29's orientation error, alpha = 1
+        "conventional-half-step": lambda chain, T, **kw: solve_conventional(
+            chain, T, alpha=np.full(chain.dof, HALF_STEP), name="conventional-half-step", **kw),
+        "proposed": solve_proposed,
+        "symbolic": solve_symbolic,
+    }[name]
     return _with_restarts(
         lambda T, s: paper(chain, T, seed=s, max_iterations=PAPER_MAX_ITERATIONS, tolerance=tolerance),
         chain,
@@ -108,7 +118,7 @@ def _make_solver(name: str, chain, urdf: Path, tolerance: float, seed_mode: str,
 def _poses_for(name: str, config: BenchConfig) -> int:
     if name == "symbolic":
         return min(config.symbolic_poses, config.poses)
-    if name in ("conventional", "proposed", "pybullet"):
+    if name in PAPER_METHODS or name == "pybullet":
         return min(config.paper_poses, config.poses)
     return config.poses
 

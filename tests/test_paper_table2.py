@@ -57,3 +57,37 @@ def test_run_table2_prints_both_ways(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["eq47_within_rounding"] is True
     assert data["paper_metric_vs_eq47"] < EQ47_METRIC_TOLERANCE
+
+
+def test_table2_is_not_one_rigid_motion_at_its_printed_precision():
+    rigid = t2.rigid_consistency()
+    assert rigid["min_half_units"] > 1.1 and not rigid["rigid_within_rounding"]
+    t_z = np.array(rigid["per_point_t_m"])[:, 2]
+    # p1-p3 agree on t_z to about a millimetre; the anchor p0 sits ~8 mm below them.
+    assert np.ptp(t_z[1:]) < 1.5e-3
+    assert t_z[1:].mean() - t_z[0] > 7e-3
+    # Exactly one entry, freed, lets the other 23 fit: p0's camera z, which must then print as 2.05.
+    (fix,) = rigid["single_entry_fixes"]
+    assert (fix["frame"], fix["point"], fix["axis"], fix["printed"]) == ("camera", "p0", "z", "2.04")
+    assert fix["rest_half_units"] < 0.5
+    assert 2.045 < fix["smallest_value_m"] < fix["best_fit_value_m"] < 2.055
+    assert fix["smallest_value_printed"] == "2.05"
+    assert np.ptp(fix["per_point_t_z_m_best_fit"]) < 1.5e-3
+    assert abs(fix["eq47_t_z_best_fit_m"] - 4.58) < 5e-3  # the printed eq. 47 t_z, to its own rounding
+
+
+def test_a_rigid_table_rounded_like_table2_passes():
+    base, cam = table2_points()
+    half_base, half_cam = t2._half_units(t2.TABLE2_BASE), t2._half_units(t2.TABLE2_CAM)
+    T = estimate_regression(base, cam).T_cam_base
+    R = t2.nearest_rotation(T[:3, :3])
+    exact = base @ R.T + T[:3, 3]
+    rounded = np.round(exact / (2 * half_cam)) * (2 * half_cam)  # each entry to the digits Table-2 prints
+    fit = t2.rigid_fit(base, rounded, half_base, half_cam)
+    assert fit["k"] <= 1.0 + 1e-9
+    # ...and moving one camera z by 8 mm (16 of its half-units) breaks it, and the analysis names that entry.
+    rounded[1, 2] += 8e-3
+    assert t2.rigid_fit(base, rounded, half_base, half_cam)["k"] > 1.0
+    freed = half_cam.copy()
+    freed[1, 2] = t2.FREED
+    assert t2.rigid_fit(base, rounded, half_base, freed)["k"] <= 1.0 + 1e-9
