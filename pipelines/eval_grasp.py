@@ -134,8 +134,8 @@ def evaluate_grasps(config: EvalGraspConfig, progress: bool = False) -> dict:
 
     from app.sim.world import World
     from pipelines.cell_setup import extrinsic_errors, extrinsics, load_learned_detector, make_detector
-    from pipelines.dataset import footprint
     from pipelines.perception import perceive
+    from pipelines.scene_draw import footprint
 
     camera = CameraConfig(renderer=config.renderer, depth_noise_m_at_1m=config.depth_noise_mm / 1000.0)
     learned = None

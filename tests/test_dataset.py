@@ -9,23 +9,19 @@ from app.sim.config import CellConfig
 from app.sim.world import World
 from detectors.coco_format import decode_mask, read_dataset_json, read_split
 from graspdemo.cli import main
-from pipelines.dataset import (
+from pipelines.cell_stage import MIN_VISIBLE_PX, CellStage, render_frame
+from pipelines.dataset import generate_dataset
+from pipelines.dataset_catalogue import (
     DISTRACTORS,
     GENERIC_CLASS,
     HELDOUT_IDENTITIES,
-    MIN_VISIBLE_PX,
-    CellStage,
-    DatasetConfig,
-    Randomisation,
     blob_class,
     blob_extent,
-    draw_scene,
-    frame_rng,
-    generate_dataset,
-    render_frame,
     usable_blobs,
 )
+from pipelines.dataset_config import DatasetConfig, Randomisation
 from pipelines.placement import Layout, PickZone, circle_footprint, overlap, posed, rectangle_footprint
+from pipelines.scene_draw import draw_scene, frame_rng
 
 IMAGES = 6  # train 4, val 1, test 1
 SEED = 3

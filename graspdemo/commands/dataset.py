@@ -53,7 +53,8 @@ def register(sub) -> None:
 
 
 def run_dataset(args) -> int:
-    from pipelines.dataset import DatasetConfig, generate_dataset
+    from pipelines.dataset import generate_dataset
+    from pipelines.dataset_config import DatasetConfig
 
     config = DatasetConfig(images=args.images, out=Path(args.out), seed=args.seed, width_px=args.width,
                            height_px=args.height, renderer=args.renderer, progress=not (args.no_progress or args.json),
