@@ -21,10 +21,7 @@ See docs/episodes.md for each field's meaning and units.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,27 +38,11 @@ from app.sim.config import (
     RobotConfig,
 )
 from app.sim.objects import OBJECT_CLASSES
+from pipelines.toml_schema import build, check_in, check_range, fail, to_plain
 
 SCENARIO_DIR = REPO_ROOT / "scenarios"
 DETECTORS = ("oracle", "maskrcnn")
 CALIBRATION_MODES = ("sim", "file")
-
-
-def _fail(key: str, value, expected: str) -> None:
-    raise ValueError(f"{key}: got {value!r}; expected {expected}")
-
-
-def _in(key: str, value, choices) -> None:
-    if value not in choices:
-        _fail(key, value, f"one of {', '.join(map(str, choices))}")
-
-
-def _range(key: str, value, lo=None, hi=None, lo_open=False) -> None:
-    ok = (math.isfinite(value) and (lo is None or (value > lo if lo_open else value >= lo))
-          and (hi is None or value <= hi))
-    if not ok:
-        left = "-inf" if lo is None else f"{lo}"
-        _fail(key, value, f"a number in {'(' if lo_open else '['}{left}, {hi if hi is not None else 'inf'}]")
 
 
 @dataclass(frozen=True)
@@ -111,7 +92,7 @@ class BeltSpec:
     def check(self, p: str) -> None:
         """Ranges: BeltConfig (app.sim.config), when the cell is built; a line's belt must run."""
         if not self.speed_mps > 0:
-            _fail(f"{p}.speed_mps", self.speed_mps, f"a number in (0, {MAX_BELT_SPEED_MPS}] (a running belt)")
+            fail(f"{p}.speed_mps", self.speed_mps, f"a number in (0, {MAX_BELT_SPEED_MPS}] (a running belt)")
 
 
 @dataclass(frozen=True)
@@ -125,13 +106,13 @@ class ObjectsSpec:
     lateral_jitter_m: float = 0.08
 
     def check(self, p: str) -> None:
-        _range(f"{p}.count", self.count, 1, 1000)
+        check_range(f"{p}.count", self.count, 1, 1000)
         if not self.classes:
-            _fail(f"{p}.classes", list(self.classes), f"at least one of {', '.join(OBJECT_CLASSES)}")
+            fail(f"{p}.classes", list(self.classes), f"at least one of {', '.join(OBJECT_CLASSES)}")
         for name in self.classes:
-            _in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
-        _range(f"{p}.spacing_m", self.spacing_m, 0.05, 5.0)
-        _range(f"{p}.lateral_jitter_m", self.lateral_jitter_m, 0.0, 0.15)
+            check_in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+        check_range(f"{p}.spacing_m", self.spacing_m, 0.05, 5.0)
+        check_range(f"{p}.lateral_jitter_m", self.lateral_jitter_m, 0.0, 0.15)
 
 
 @dataclass(frozen=True)
@@ -147,7 +128,7 @@ class BinsSpec:
     def check(self, p: str) -> None:
         """Class names here; ranges and distinct names: BinLayout and CellConfig (app.sim.config)."""
         for name in self.classes:
-            _in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+            check_in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
 
 
 @dataclass(frozen=True)
@@ -162,12 +143,12 @@ class CalibrationSpec:
     file: str = ""
 
     def check(self, p: str) -> None:
-        _in(f"{p}.mode", self.mode, CALIBRATION_MODES)
-        _range(f"{p}.poses", self.poses, 4, 50)
-        _range(f"{p}.depth_noise_mm", self.depth_noise_mm, 0.0, 10.0)
-        _in(f"{p}.method", self.method, tuple(METHODS))
+        check_in(f"{p}.mode", self.mode, CALIBRATION_MODES)
+        check_range(f"{p}.poses", self.poses, 4, 50)
+        check_range(f"{p}.depth_noise_mm", self.depth_noise_mm, 0.0, 10.0)
+        check_in(f"{p}.method", self.method, tuple(METHODS))
         if self.mode == "file" and not self.file:
-            _fail(f"{p}.file", self.file, "a calibration file path when mode = \"file\"")
+            fail(f"{p}.file", self.file, "a calibration file path when mode = \"file\"")
 
 
 @dataclass(frozen=True)
@@ -185,12 +166,12 @@ class GraspSpec:
     fingertip_clearance_m: float = 0.012
 
     def check(self, p: str) -> None:
-        _range(f"{p}.approach_height_m", self.approach_height_m, 0.03, 0.5)
-        _range(f"{p}.lift_height_m", self.lift_height_m, 0.05, 0.6)
-        _range(f"{p}.descend_speed_mps", self.descend_speed_mps, 0.05, 1.5)
+        check_range(f"{p}.approach_height_m", self.approach_height_m, 0.03, 0.5)
+        check_range(f"{p}.lift_height_m", self.lift_height_m, 0.05, 0.6)
+        check_range(f"{p}.descend_speed_mps", self.descend_speed_mps, 0.05, 1.5)
         # force_n: GripperConfig's range, when the cell is built.
-        _range(f"{p}.retries", self.retries, 0, 5)
-        _range(f"{p}.fingertip_clearance_m", self.fingertip_clearance_m, 0.0, 0.05)
+        check_range(f"{p}.retries", self.retries, 0, 5)
+        check_range(f"{p}.fingertip_clearance_m", self.fingertip_clearance_m, 0.0, 0.05)
 
 
 @dataclass(frozen=True)
@@ -202,12 +183,12 @@ class VideoSpec:
     height_px: int = 240
 
     def check(self, p: str) -> None:
-        _range(f"{p}.every_steps", self.every_steps, 1, 2400)
+        check_range(f"{p}.every_steps", self.every_steps, 1, 2400)
         for name in ("width_px", "height_px"):
             v = getattr(self, name)
-            _range(f"{p}.{name}", v, 64, 1280)
+            check_range(f"{p}.{name}", v, 64, 1280)
             if v % 16:
-                _fail(f"{p}.{name}", v, "a multiple of 16 (H.264 macro blocks)")
+                fail(f"{p}.{name}", v, "a multiple of 16 (H.264 macro blocks)")
 
 
 @dataclass(frozen=True)
@@ -220,9 +201,9 @@ class SuccessSpec:
     max_missed: int = 0
 
     def check(self, p: str) -> None:
-        _range(f"{p}.min_placed_correct_rate", self.min_placed_correct_rate, 0.0, 1.0)
-        _range(f"{p}.max_mean_cycle_s_sim", self.max_mean_cycle_s_sim, 0.0, 600.0, lo_open=True)
-        _range(f"{p}.max_missed", self.max_missed, 0, 1000)
+        check_range(f"{p}.min_placed_correct_rate", self.min_placed_correct_rate, 0.0, 1.0)
+        check_range(f"{p}.max_mean_cycle_s_sim", self.max_mean_cycle_s_sim, 0.0, 600.0, lo_open=True)
+        check_range(f"{p}.max_missed", self.max_missed, 0, 1000)
 
 
 @dataclass(frozen=True)
@@ -244,14 +225,14 @@ class Scenario:
     success: SuccessSpec = field(default_factory=SuccessSpec)
 
     def check(self, p: str = "") -> None:
-        _in("detector", self.detector, DETECTORS)
-        _range("time_limit_s", self.time_limit_s, 1.0, 36000.0)
+        check_in("detector", self.detector, DETECTORS)
+        check_range("time_limit_s", self.time_limit_s, 1.0, 36000.0)
         classes = self.bin_classes
         missing = [c for c in self.objects.classes if c not in classes]
         if missing:
-            _fail("bins.classes", list(classes), f"a bin for every object class (missing {', '.join(missing)})")
+            fail("bins.classes", list(classes), f"a bin for every object class (missing {', '.join(missing)})")
         if len(classes) > len(self.bins.angles_deg):
-            _fail("bins.angles_deg", list(self.bins.angles_deg), f"at least {len(classes)} angles (one per bin)")
+            fail("bins.angles_deg", list(self.bins.angles_deg), f"at least {len(classes)} angles (one per bin)")
         try:
             self.__dict__["cell"] = _cell_config(self)
         except ValueError as exc:  # the cell's own checks, reported under the scenario's key
@@ -310,84 +291,15 @@ def _scenario_key(message: str) -> str:
     return f"{_CELL_KEYS.get(field_name, field_name)}:{rest}"
 
 
-# -- loading ---------------------------------------------------------------------------------
-def _type_name(tp) -> str:
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        inner = _type_name(args[0])
-        return f"a list of {inner}s" if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} {inner}s"
-    return {float: "number", int: "integer", str: "string", bool: "boolean (true/false)"}.get(tp, str(tp))
-
-
-def _convert(key: str, value, tp):
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, list):
-            _fail(key, value, _type_name(tp))
-        if not (len(args) == 2 and args[1] is Ellipsis) and len(value) != len(args):
-            _fail(key, value, _type_name(tp))
-        return tuple(_convert(key, v, args[0]) for v in value)
-    if tp is bool:
-        if not isinstance(value, bool):
-            _fail(key, value, _type_name(tp))
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            _fail(key, value, _type_name(tp))
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            _fail(key, value, _type_name(tp))
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            _fail(key, value, _type_name(tp))
-        return value
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            _fail(key, value, f"a table with keys {', '.join(f.name for f in dataclasses.fields(tp))}")
-        return _build(tp, value, key)
-    raise TypeError(f"scenario schema: unsupported type {tp!r} for {key}")  # a schema bug, not input
-
-
-def _build(cls, table: dict, prefix: str):
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    for key in table:
-        if key not in names:
-            where = f"{prefix}.{key}" if prefix else key
-            raise ValueError(f"{where}: unknown key; valid keys{' in [' + prefix + ']' if prefix else ''}: "
-                             f"{', '.join(names)}")
-    kwargs = {}
-    for name in names:
-        if name in table:
-            tp = hints[name]
-            if isinstance(tp, types.UnionType):
-                tp = typing.get_args(tp)[0]
-            kwargs[name] = _convert(f"{prefix}.{name}" if prefix else name, table[name], tp)
-    obj = cls(**kwargs)
-    obj.check(prefix)
-    return obj
-
-
 def from_dict(data: dict, source: str = "<dict>") -> Scenario:
     """A validated Scenario from a parsed TOML table."""
     del source  # callers prefix errors with it
-    return _build(Scenario, data, "")
+    return build(Scenario, data, "")
 
 
 def to_dict(scenario) -> dict:
     """Plain data (lists for tuples), the inverse of :func:`from_dict`."""
-    def plain(v):
-        if dataclasses.is_dataclass(v):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
-        if isinstance(v, tuple):
-            return [plain(x) for x in v]
-        return v
-
-    return plain(scenario)
+    return to_plain(scenario)
 
 
 def shipped_scenarios() -> list[str]:
