@@ -122,7 +122,7 @@ def test_calibration_file_errors(tmp_path):
     with pytest.raises(ValueError, match="not the inverse"):
         read_calibration(write_json(tmp_path, broken, "b.json"))
     broken = dict(data, T_cam_base=[[1, 0, 0], [0, 1, 0]])
-    with pytest.raises(ValueError, match="finite 4x4"):
+    with pytest.raises(ValueError, match="must be a 4x4 matrix, got shape"):
         read_calibration(write_json(tmp_path, broken, "c.json"))
     with pytest.raises(ValueError, match="no calibration file"):
         read_calibration(tmp_path / "none.json")

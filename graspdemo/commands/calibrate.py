@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
+import sys
 
 import numpy as np
 
-from app.calibration import DEFAULT_METHOD, METHODS, check_method, estimate, read_pairs, write_calibration
+from app.calibration import DEFAULT_METHOD, METHODS, estimate, read_pairs, write_calibration
 from app.calibration.calibration_file import DEFAULT_PATH, calibration_to_json
 from app.calibration.ransac import DEFAULT_THRESHOLD_MM
+from app.calibration.sanity import check_calibration
+from app.io_paths import check_output_file
 
 
 def register(sub) -> None:
@@ -36,6 +40,12 @@ def register(sub) -> None:
         help="calibration file to write (default: %(default)s)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the text report")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write the calibration even when the sanity checks (docs/reliability.md) refuse it; "
+        "the refusals are then printed as warnings",
+    )
     p.add_argument(
         "--threshold-mm",
         type=float,
@@ -113,15 +123,53 @@ def method_options(args, pairs) -> dict:
     return {}
 
 
+def check_args(args) -> None:
+    """Refuse bad options before any work, each naming its option (the --sim settings are checked by
+    the simulated cell's own configuration)."""
+    if args.method not in METHODS:
+        raise ValueError(f"--method: unknown {args.method!r}; valid methods: {', '.join(METHODS)}")
+    if not (math.isfinite(args.threshold_mm) and args.threshold_mm > 0):
+        raise ValueError(f"--threshold-mm: expected a positive number [mm], got {args.threshold_mm:g}")
+    if args.anchor < 0:
+        raise ValueError(f"--anchor: expected a pair index >= 0, got {args.anchor}")
+    if args.seed < 0:
+        raise ValueError(f"--seed: expected an integer >= 0, got {args.seed}")
+    check_output_file(args.out, "--out")
+    if args.sim:
+        if args.points:
+            raise ValueError("--sim collects its own pairs; drop --points")
+        if args.png is not None:
+            check_output_file(args.png, "--png")
+    elif not args.points:
+        raise ValueError("--points FILE is required (or --sim)")
+
+
+def sanity_threshold_mm(args) -> float:
+    """The inlier threshold the residual rms is judged against: --threshold-mm (default 10 mm)."""
+    return float(args.threshold_mm)
+
+
 def run_calibrate(args) -> int:
+    check_args(args)
     if args.sim:
         return run_sim(args)
-    if not args.points:
-        raise ValueError("--points FILE is required (or --sim)")
-    check_method(args.method)
-    pairs = read_pairs(args.points)
+    try:
+        pairs = read_pairs(args.points)
+    except ValueError as exc:
+        raise ValueError(f"--points {exc}") from None
+    if args.method in ("regression", "regression-orthonormal") and args.anchor >= len(pairs):
+        raise ValueError(f"--anchor: pair index {args.anchor} is out of range for {len(pairs)} pairs "
+                         f"(0..{len(pairs) - 1})")
     options = method_options(args, pairs)
     calibration = estimate(pairs.points_base, pairs.points_cam, method=args.method, **options)
+    report = check_calibration(calibration.T_cam_base, pairs.points_base, pairs.points_cam,
+                               residuals_mm=calibration.residuals_mm, inliers=calibration.inliers,
+                               threshold_mm=sanity_threshold_mm(args))
+    if not args.force:
+        report.raise_if_refused(f"{pairs.source}")
+    for issue in report.issues:
+        kind = "refused, written with --force" if issue.severity == "refuse" else "warning"
+        print(f"graspdemo calibrate: {kind}: {issue.message}", file=sys.stderr)
     recorded = {k: v for k, v in options.items() if k in ("anchor", "threshold_mm")}
     if args.method == "umeyama-ransac":
         recorded["seed"] = args.seed
@@ -162,8 +210,6 @@ def run_sim(args) -> int:
     """`calibrate --sim`: the paper's sphere-on-the-gripper calibration in the simulated cell."""
     from pipelines.sim_calibration import SimCalibrationConfig, run_sim_calibration
 
-    if args.points:
-        raise ValueError("--sim collects its own pairs; drop --points")
     config = SimCalibrationConfig(
         poses=args.poses,
         depth_noise_mm=args.depth_noise_mm,
