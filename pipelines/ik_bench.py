@@ -24,6 +24,7 @@ from app.ik.production import ProductionSolver
 from app.ik.proposed import solve_proposed
 from app.ik.result import IKResult
 from app.ik.symbolic import solve_symbolic
+from app.io_paths import atomic_write_text
 from app.kinematics import load_robot, robot_urdf
 
 TOLERANCES = (1e-5, 1e-10)
@@ -252,8 +253,8 @@ def format_table(rows: list[dict]) -> str:
 def write_outputs(result: dict, json_path: Path | None) -> None:
     if json_path is not None:
         json_path = Path(json_path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result["rows"], indent=1))
-        json_path.with_suffix(".meta.json").write_text(
-            json.dumps({"machine": result["machine"], "config": result["config"]}, indent=1)
+        atomic_write_text(json_path, json.dumps(result["rows"], indent=1))
+        atomic_write_text(
+            json_path.with_suffix(".meta.json"),
+            json.dumps({"machine": result["machine"], "config": result["config"]}, indent=1),
         )
