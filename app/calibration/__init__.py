@@ -7,6 +7,7 @@ Public surface::
     estimate_regression, estimate_umeyama, estimate_umeyama_ransac, estimate_dlt
     translation_error_mm, rotation_error_deg, paper_metric, heldout_errors_mm, orthonormality_error
     read_pairs (pairs_io), write_calibration / read_calibration (calibration_file)
+    check_calibration, check_record -> SanityReport (sanity: is a fit plausible for a cell?)
 
 Points are (N, 3) arrays in metres; ``T_cam_base`` maps robot-base points into the camera
 frame (the paper's aTb). Pure numpy: nothing here imports a simulator or Open3D.
@@ -27,6 +28,7 @@ from app.calibration.pairs_io import PairSet, read_pairs
 from app.calibration.ransac import estimate_umeyama_ransac
 from app.calibration.regression import estimate_regression
 from app.calibration.result import Calibration, DLTResult
+from app.calibration.sanity import SanityIssue, SanityReport, check_calibration, check_record
 from app.calibration.umeyama import estimate_umeyama
 
 # Method name -> the keyword options it accepts (besides the points).
@@ -91,6 +93,10 @@ __all__ = [
     "CalibrationRecord",
     "DLTResult",
     "PairSet",
+    "SanityIssue",
+    "SanityReport",
+    "check_calibration",
+    "check_record",
     "check_method",
     "estimate",
     "estimate_dlt",

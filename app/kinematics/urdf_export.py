@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.io_paths import atomic_write_text, check_output_file
 from app.kinematics.chain import chain_from_dh
 from app.kinematics.dh import DHTable, dh_matrix
 from app.spatial import matrix_to_rpy
@@ -185,10 +186,8 @@ def gripper_xml(g: GripperSpec = GRIPPER) -> str:
 
 
 def write_urdf(table: DHTable, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(build_urdf(table))
-    return path
+    """Write the URDF of ``table`` atomically; returns the path written."""
+    return atomic_write_text(path, build_urdf(table))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -197,5 +196,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Regenerate assets/urdf/irb4600.urdf from the DH file")
     parser.add_argument("--out", default=str(IRB4600_URDF))
     args = parser.parse_args(argv)
-    print(f"wrote {write_urdf(irb4600_dh(), args.out)}")
+    path = check_output_file(args.out, "--out")
+    print(f"wrote {write_urdf(irb4600_dh(), path)}")
     return 0

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from app.spatial import pose_to_transform
+from app.io_paths import atomic_write_text, check_output_file
+from app.spatial import as_transform, pose_to_transform
 
 SOLVER_NAMES = ("production", "conventional", "proposed", "symbolic")
 
@@ -20,27 +22,38 @@ def parse_target(text: str) -> np.ndarray:
         try:
             value = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"--target: not valid JSON ({exc.msg}); expected a 4x4 nested list") from exc
-        arr = np.asarray(value, dtype=float)
+            raise ValueError(f"--target: not valid JSON ({exc.msg}); expected a 4x4 nested list") from None
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError("--target: expected a 4x4 nested list of numbers") from None
         if arr.shape != (4, 4):
             raise ValueError(f"--target: expected a 4x4 nested list, got shape {arr.shape}")
-        return arr
+        return as_transform(arr, name="--target")
     parts = text.split(",")
     try:
         values = [float(v) for v in parts]
-    except ValueError as exc:
-        raise ValueError(f"--target: expected 'x,y,z,roll,pitch,yaw' numbers, got {text!r}") from exc
+    except ValueError:
+        raise ValueError(f"--target: expected 'x,y,z,roll,pitch,yaw' numbers, got {text!r}") from None
     if len(values) != 6:
         raise ValueError(f"--target: expected 6 comma-separated values x,y,z,roll,pitch,yaw, got {len(values)}")
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--target: non-finite value in {text!r}")
     return pose_to_transform(values)
 
 
 def parse_vector(text: str, name: str) -> np.ndarray:
+    """Comma-separated numbers or a flat JSON list, all finite."""
     try:
         value = json.loads(text) if text.strip().startswith("[") else [float(v) for v in text.split(",")]
-        return np.asarray(value, dtype=float)
-    except ValueError as exc:
-        raise ValueError(f"{name}: expected comma-separated numbers or a JSON list, got {text!r}") from exc
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name}: expected comma-separated numbers or a JSON list, got {text!r}") from None
+    if arr.ndim != 1:
+        raise ValueError(f"{name}: expected a flat list of numbers, got {text!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: non-finite value in {text!r}")
+    return arr
 
 
 def _add_robot_args(p, default_robot: str | None) -> None:
@@ -61,8 +74,18 @@ def _chain_from_args(args):
             raise ValueError("--robot and --urdf are exclusive: give one")
         if not args.base or not args.tip:
             raise ValueError("--urdf needs --base LINK and --tip LINK")
-        return chain_from_urdf(args.urdf, args.base, args.tip)
+        try:
+            return chain_from_urdf(args.urdf, args.base, args.tip)
+        except ValueError as exc:  # the reader's messages start "urdf FILE: ..."
+            raise ValueError(f"--urdf {str(exc).removeprefix('urdf ')}") from None
+    if args.base or args.tip:
+        raise ValueError("--base and --tip name links of --urdf; give --urdf FILE too")
     return load_robot(args.robot or "irb4600")
+
+
+def _check_count(value: int, option: str, minimum: int) -> None:
+    if value < minimum:
+        raise ValueError(f"{option}: expected an integer >= {minimum}, got {value}")
 
 
 def register(sub) -> None:
@@ -97,9 +120,13 @@ def run_ik(args) -> int:
 
     chain = _chain_from_args(args)
     T = parse_target(args.target)
-    seed = parse_vector(args.seed, "--seed") if args.seed else None
+    seed = None
+    if args.seed is not None:
+        seed = chain.check_within_limits(parse_vector(args.seed, "--seed"), name="--seed")
     options = {}
     if args.tolerance is not None:
+        if not (math.isfinite(args.tolerance) and args.tolerance > 0):
+            raise ValueError(f"--tolerance: expected a positive number, got {args.tolerance:g}")
         options["tolerance"] = args.tolerance
     result = SOLVERS[args.solver](chain, T, seed=seed, **options)
     out = result.as_dict()
@@ -120,17 +147,31 @@ def run_bench(args) -> int:
     from pipelines.ik_bench import BenchConfig, format_table, write_outputs
     from pipelines.ik_bench import run_bench as bench
 
+    _check_count(args.poses, "--poses", 1)
+    _check_count(args.paper_poses, "--paper-poses", 1)
+    _check_count(args.symbolic_poses, "--symbolic-poses", 1)
+    _check_count(args.seed, "--seed", 0)
     config = BenchConfig(poses=args.poses, paper_poses=args.paper_poses, symbolic_poses=args.symbolic_poses,
                          seed=args.seed)
-    if args.poses < 1:
-        raise ValueError(f"--poses: expected >= 1, got {args.poses}")
-    if args.solvers:
+    if args.solvers is not None:
         names = tuple(s.strip() for s in args.solvers.split(","))
         bad = [n for n in names if n not in config.solvers]
         if bad:
             raise ValueError(f"--solvers: unknown {bad}; valid are {list(config.solvers)}")
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"--solvers: {repeated} given more than once")
         config.solvers = names
-    if args.urdf is not None:
+    outputs = []  # every output path, checked before the benchmark runs
+    if args.json is not None:
+        outputs += [check_output_file(args.json, "--json"),
+                    check_output_file(Path(args.json).with_suffix(".meta.json"), "--json (its .meta.json)")]
+    if args.markdown is not None:
+        outputs.append(check_output_file(args.markdown, "--markdown"))
+    resolved = [p.resolve() for p in outputs]
+    if len(set(resolved)) != len(resolved):
+        raise ValueError("--json and --markdown name the same file; give them different paths")
+    if args.urdf is not None or args.base or args.tip:
         chain = _chain_from_args(args)
         config.urdf, config.base_link, config.tip_link = args.urdf, chain.base_link, chain.tip_link
     elif args.robot:
@@ -141,15 +182,14 @@ def run_bench(args) -> int:
               f"{100 * row['solve_rate']:6.2f} %", file=sys.stderr, flush=True)
 
     result = bench(config, progress)
-    write_outputs(result, args.json)
     table = format_table(result["rows"])
     m = result["machine"]
     header = f"IK benchmark, {m['date_utc']} UTC, {m['platform']}, {m['cpus']} CPUs, Python {m['python']}"
+    write_outputs(result, args.json)
     print(header)
     print(table)
     if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(f"{header}\n\n{table}\n")
+        atomic_write_text(args.markdown, f"{header}\n\n{table}\n")
     return 0
 
 
