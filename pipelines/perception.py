@@ -9,7 +9,7 @@ oriented bounding box and a top-down grasp pose.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +17,10 @@ import numpy as np
 from app.grasp import GraspPose, top_down_grasp
 from app.sim.pinhole import depth_points, transform_points
 
-# No erosion: mixed-depth edge pixels fall to the belt or between object and belt, so the top-surface
-# band and the outlier filter drop them, whereas eroding the far edge of the top face (and only the
-# far one: the near edge borders the object's own side) pulls the grasp point towards the camera.
-# Measured with the oracle on 60 objects: median horizontal error 6.2 mm at 2 px, 3.5 mm at 1 px, 0.9 mm at 0.
-EROSION_PX = 0
+# Masks are used as they come, not eroded: mixed-depth edge pixels fall to the belt or between
+# object and belt, where the top-surface band and the outlier filter drop them, whereas eroding
+# the top face's far edge (and only the far one: the near edge borders the object's own side)
+# pulls the grasp point towards the camera (docs/perception.md).
 VOXEL_M = 0.003
 OUTLIER_NEIGHBOURS = 20
 OUTLIER_STD_RATIO = 2.0
@@ -42,22 +41,12 @@ class PerceivedObject:
     pixels: int  # mask pixels used
 
 
-def _erode(mask: np.ndarray, pixels: int) -> np.ndarray:
-    import cv2
-
-    if pixels <= 0:
-        return mask
-    kernel = np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)
-    return cv2.erode(mask.astype(np.uint8), kernel).astype(bool)
-
-
 def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
                  far_m: float | None = None):
     """Cleaned Open3D point cloud (robot base frame) of one mask, and the number of mask pixels used."""
     import open3d as o3d
 
-    mask = _erode(np.asarray(mask, dtype=bool), EROSION_PX)
-    valid = mask & np.isfinite(depth_m) & (depth_m > 0)
+    valid = np.asarray(mask, dtype=bool) & np.isfinite(depth_m) & (depth_m > 0)
     if far_m is not None:
         valid &= depth_m < 0.999 * far_m
     pts_cam = depth_points(K, depth_m, valid)
@@ -95,10 +84,6 @@ def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndar
             Path(ply_dir).mkdir(parents=True, exist_ok=True)
             o3d.io.write_point_cloud(str(Path(ply_dir) / f"object_{k:02d}_{det.class_name}.ply"), cloud)
         grasp = top_down_grasp(pts, grip_depth_m=grip_depth_m)
-        # The eroded mask lost EROSION_PX pixels on every side: give the extents back.
-        z_cam = float(np.median(transform_points(np.linalg.inv(T_base_cam), pts)[:, 2]))
-        pad = 2.0 * EROSION_PX * z_cam / K[0, 0]
-        grasp = replace(grasp, width_m=grasp.width_m + pad, length_m=grasp.length_m + pad)
         out.append(PerceivedObject(det.class_name, float(det.score), pts, pts.mean(axis=0), np.asarray(obb.center),
                                    np.asarray(obb.extent), grasp, pixels))
     return out

@@ -3,15 +3,12 @@
 import json
 
 import numpy as np
-import pytest
 
-import pipelines.perception
 from graspdemo.cli import main
 from pipelines.eval_grasp import EvalGraspConfig, evaluate_grasps, match_by_iou
 
 OBJECTS = 20
-TARGET_MEDIAN_MM = 5.0  # issue 5
-HARNESS_MEDIAN_MM = 2.0  # exact masks, no erosion: what the measurement itself adds
+HARNESS_MEDIAN_MM = 2.0  # exact masks: what the measurement itself adds
 
 
 def test_match_by_iou_pairs_best_overlaps():
@@ -25,17 +22,7 @@ def test_match_by_iou_pairs_best_overlaps():
     assert match_by_iou([], [a]) == [] and match_by_iou([a], []) == []
 
 
-@pytest.mark.xfail(pipelines.perception.EROSION_PX >= 2, strict=True,
-                   reason="pipelines/perception.py erodes masks by EROSION_PX >= 2 before the top-surface extent: "
-                   "the top face's far edge loses its last rows, pulling the grasp point ~6 mm towards the camera "
-                   "(docs/perception.md; measured medians 6.2 / 3.5 / 1.0 mm at 2 / 1 / 0 px)")
-def test_oracle_median_error_meets_the_target():
-    r = evaluate_grasps(EvalGraspConfig(objects=OBJECTS, detector="oracle", seed=1))
-    assert r["median_horizontal_error_mm"] <= TARGET_MEDIAN_MM
-
-
-def test_measurement_is_exact_without_the_mask_erosion(monkeypatch):
-    monkeypatch.setattr(pipelines.perception, "EROSION_PX", 0)
+def test_oracle_measurement_is_exact_and_within_the_limit():
     r = evaluate_grasps(EvalGraspConfig(objects=OBJECTS, detector="oracle", seed=1))
     assert r["objects"] == r["objects_spawned"] == OBJECTS
     assert r["misses"] == r["false_positives"] == r["class_errors"] == 0

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+from feeding import feed
 
 from app.sim import BeltConfig, CellConfig, SpawnSchedule, World
 
-SPEED_RTOL = 0.02  # the 2 %
+SPEED_RTOL = 0.02  # the conveyor is specified to carry at its set speed within 2 %
 MEASURE_STEPS = 480  # 2 s at 240 Hz, after the objects have settled on the belt
 SETTLE_STEPS = 60
 
@@ -28,12 +29,11 @@ def test_belt_carries_objects_at_the_set_speed(speed_mps):
             assert abs(travel @ belt.lateral) < 1e-3  # no drift across the belt
 
 
-def test_schedule_spawns_upstream_at_the_planned_spacing():
+def test_planned_spawns_go_upstream_at_the_planned_spacing():
     cell = CellConfig(belt=BeltConfig(speed_mps=0.4), bins=None)
     with World(cell, rng=np.random.default_rng(2)) as world:
-        events = world.schedule(SpawnSchedule(count=3, spacing_m=0.5, lateral_jitter_m=0.0))
+        events = feed(world, SpawnSchedule(count=3, spacing_m=0.5, lateral_jitter_m=0.0), 601)
         assert [e.step for e in events] == [0, 300, 600]  # 0.5 m / 0.4 m/s = 1.25 s = 300 steps
-        world.step(601)
         bodies = sorted(world.objects)
         assert len(bodies) == 3 and {world.objects[b].class_name for b in bodies} <= set(cell.classes)
         y = [world.object_pose(b)[1, 3] for b in bodies]

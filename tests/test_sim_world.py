@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from feeding import feed
 
 from app.sim import BeltConfig, CameraConfig, CellConfig, SpawnSchedule, World
 from app.sim.trajectory import joint_move, line_poses, waypoint_path
@@ -12,8 +13,7 @@ SMALL_CAMERA = CameraConfig(width_px=160, height_px=120, renderer="tiny")
 
 def _episode(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A short seeded episode: a stream of objects, an arm move, a frame."""
-    world.schedule(SpawnSchedule(count=3, spacing_m=0.2))
-    world.step(STEPS // 2)
+    feed(world, SpawnSchedule(count=3, spacing_m=0.05), STEPS // 2)
     T = np.eye(4)
     T[:3, :3] = np.diag([1.0, -1.0, -1.0])
     T[:3, 3] = world.conveyor.pick_point + [0.0, 0.0, 0.4]
@@ -39,8 +39,7 @@ def test_two_worlds_in_one_process_do_not_interfere():
     with World(CellConfig(camera=SMALL_CAMERA), rng=np.random.default_rng(11)) as a, \
             World(busy, rng=np.random.default_rng(99)) as b:
         assert a.sim.id != b.sim.id
-        b.schedule(SpawnSchedule(count=5, spacing_m=0.1))
-        b.step(100)  # b runs ahead, with other objects, before and while a runs
+        feed(b, SpawnSchedule(count=5, spacing_m=0.1), 200)  # b runs ahead with other objects
         result = _episode(a)
         b.arm.move_joints(np.zeros(6))
         assert len(b.objects) == 5 and len(a.objects) == 3

@@ -31,8 +31,7 @@ from app.sim.client import BulletClient
 from app.sim.config import CellConfig
 from app.sim.conveyor import Conveyor
 from app.sim.gripper import Gripper
-from app.sim.objects import SpawnedObject, SpawnEvent, SpawnSchedule, create_body, draw_instance, object_class
-from app.sim.objects import plan_spawns as _plan_spawns
+from app.sim.objects import SpawnedObject, create_body, draw_instance, object_class
 from app.sim.scenery import Bin, build_bin, build_camera_mast, build_floor
 from app.sim.sphere_tool import SphereTool
 
@@ -75,7 +74,6 @@ class World:
                                         physicsClientId=sim.id)
         self.steps = 0
         self.objects: dict[int, SpawnedObject] = {}
-        self._pending: list[SpawnEvent] = []
         self.floor = build_floor(sim)
         profile = c.robot.profile
         self._urdf_dir = tempfile.TemporaryDirectory(prefix="graspdemo_robot_") if c.robot.model != "irb4600" else None
@@ -130,17 +128,10 @@ class World:
     def time_s(self) -> float:
         return self.steps * self.config.time_step_s
 
-    @property
-    def T_world_base(self) -> np.ndarray:
-        """The robot base in the world: the identity (the world frame is the base frame)."""
-        return np.eye(4)
-
     # -- time -----------------------------------------------------------------------------
     def step(self, count: int = 1) -> None:
-        """Advance ``count`` fixed time steps (spawns, belt, physics, sphere tool)."""
+        """Advance ``count`` fixed time steps (belt, physics, sphere tool)."""
         for _ in range(int(count)):
-            while self._pending and self._pending[0].step <= self.steps:
-                self._spawn_event(self._pending.pop(0))
             if self.conveyor is not None:
                 self.conveyor.update(set(self.objects), exempt=self._touching_robot())
             self.sim.step()
@@ -168,22 +159,6 @@ class World:
         obj = SpawnedObject(body, cls.name, size, mass, rgb)
         self.objects[body] = obj
         return obj
-
-    def _spawn_event(self, event: SpawnEvent) -> SpawnedObject:
-        xy = self.conveyor.spawn_point[:2] + event.across_m * self.conveyor.lateral[:2]
-        return self.spawn(event.class_name, xy, event.yaw_rad, size=event.size, mass_kg=event.mass_kg, rgb=event.rgb)
-
-    def schedule(self, schedule: SpawnSchedule) -> list[SpawnEvent]:
-        """Plan a stream of objects onto the belt (steps counted from now); returns the events."""
-        if self.conveyor is None:
-            raise ValueError("schedule: this cell has no belt (CellConfig.belt is None)")
-        events = _plan_spawns(schedule, self.config.classes, self.conveyor.speed_mps, self.config.time_step_s,
-                              self.rng)
-        events = [SpawnEvent(e.step + self.steps, *(getattr(e, f) for f in
-                                                       ("class_name", "across_m", "yaw_rad", "size", "mass_kg",
-                                                        "rgb"))) for e in events]
-        self._pending = sorted(self._pending + events, key=lambda e: e.step)
-        return events
 
     def remove(self, body: int) -> None:
         self.sim.p.removeBody(body, physicsClientId=self.sim.id)
