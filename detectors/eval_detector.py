@@ -26,7 +26,7 @@ from detectors.engine import predict_both
 from detectors.predictor import MaskRCNNDetector
 from detectors.weights_file import read_card
 
-# Issue 5's targets on the held-out test split at the camera's resolution.
+# The detector's acceptance limits (docs/detector.md), on the test split at the camera's resolution.
 TARGETS = {"mask_ap50": (">=", 0.95), "mask_ap": (">=", 0.75), "agnostic_mask_ap50_heldout": (">=", 0.90),
            "inference_ms_median": ("<=", 150.0)}
 EVAL_SCORE_THRESHOLD = 0.05

@@ -31,7 +31,7 @@ ZONE_HALF_ACROSS_M = 0.2
 SEPARATION_M = 0.03  # between footprints: every object stands apart
 MATCH_IOU = 0.5
 CALIBRATION_POSES = 4
-TARGET_MEDIAN_MM = 5.0  # issue 5, with the learned detector
+TARGET_MEDIAN_MM = 5.0  # acceptance limit of the median, with the learned detector (docs/perception.md)
 
 
 @dataclass(frozen=True)
@@ -237,7 +237,7 @@ def run_eval_grasp(config: EvalGraspConfig, as_json: bool = False) -> dict:
         print(f"  {name:9s} {s['objects']:>4} objects  median {mm(s['median_mm'])} mm  p95 {mm(s['p95_mm'])} mm")
     t = r["target"]
     verdict = "-" if t["met"] is None else ("met" if t["met"] else "NOT met")
-    print(f"target (issue 5, learned detector): median <= {t['median_mm']} mm: {verdict}"
-          + ("" if r["detector"] == "maskrcnn" else " (oracle: the reference, not the target's detector)"))
+    print(f"acceptance limit (learned detector): median <= {t['median_mm']} mm: {verdict}"
+          + ("" if r["detector"] == "maskrcnn" else " (oracle: the reference, not the limit's detector)"))
     print(f"{r['wall_s']:.1f} s")
     return r

@@ -83,7 +83,7 @@ def test_trained_weights_load_into_the_predictor(runs):
     assert [d.score for d in found] == sorted((d.score for d in found), reverse=True)
 
 
-def test_eval_detector_cli_prints_the_issue_keys(runs, capsys):
+def test_eval_detector_cli_prints_the_documented_keys(runs, capsys):
     weights = runs["tmp"] / "b.safetensors"
     assert main(["eval-detector", "--weights", str(weights), "--json"]) == 0  # data dir from the card
     m = json.loads(capsys.readouterr().out)

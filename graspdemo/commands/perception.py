@@ -1,6 +1,6 @@
 """`graspdemo train` and `graspdemo eval-detector` (the learned detector, docs/detector.md).
 
-`graspdemo dataset` and `eval-grasp` (perception; issue 5) are being built elsewhere.
+`graspdemo dataset` and `graspdemo eval-grasp` are in graspdemo/commands/dataset.py.
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ def run_eval_detector(args) -> int:
         print(f"  held-out {name}: agnostic AP50 {'-' if ap50 is None else f'{ap50:.3f}'} (class scores "
               f"{'-' if by_class is None else f'{by_class:.3f}'}), recall@0.5 "
               f"{m['heldout_recall50_by_identity'][name]:.3f}, found as {tally}")
-    print(f"targets (issue 5), timing on {m['device']} with {m['torch_threads']} threads:")
+    print(f"acceptance limits (docs/detector.md), timing on {m['device']} with {m['torch_threads']} threads:")
     for line in target_lines(m):
         print(line)
     return 0
