@@ -1,4 +1,4 @@
-"""The paper's calibration in the simulated cell, against the issue's targets."""
+"""The paper's calibration in the simulated cell, against the documented accuracy limits (TARGETS)."""
 
 import json
 

@@ -208,7 +208,7 @@ def run_calibrate(args) -> int:
 
 def run_sim(args) -> int:
     """`calibrate --sim`: the paper's sphere-on-the-gripper calibration in the simulated cell."""
-    from pipelines.sim_calibration import SimCalibrationConfig, run_sim_calibration
+    from pipelines.sim_calibration_report import SimCalibrationConfig, run_sim_calibration
 
     config = SimCalibrationConfig(
         poses=args.poses,
