@@ -72,8 +72,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--print", action="store_true", help="print the diagram instead of writing the doc")
     args = parser.parse_args()
-    print(mermaid(group_edges()) if args.print else f"wrote the import graph into {write().count('-->')} edges "
-          f"of {DOC.relative_to(REPO_ROOT)}")
+    if args.print:
+        print(mermaid(group_edges()))
+    else:
+        print(f"wrote the import graph ({write().count('-->')} arrows) into {DOC.relative_to(REPO_ROOT)}")
 
 
 if __name__ == "__main__":
