@@ -1,4 +1,4 @@
-"""`graspdemo demo`: what `make demo` runs. For now: the paper's eq. 48 target solved by every method."""
+"""`graspdemo demo`: the paper's eq. 48 target solved from q = 0 by the production solver and the paper's two methods."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from app.paper import eq48_target
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="the default job (`make demo`)")
+    p = sub.add_parser("demo", help="the paper's eq. 48 target solved by every IK method")
     p.set_defaults(func=run)
 
 
