@@ -32,7 +32,7 @@ class RobotProfile:
     dof: its joint count; home_q: the default start configuration (out of the camera's view of
     the pick zone, TCP pointing down); joint1_xy_m: joint 1's axis on the floor plan (the bins'
     arc is centred on it); calibration_region_m: (low, high) offsets [m] from the belt's pick
-    point of the box the calibration sphere's centres are drawn in (pipelines/sim_calibration.py).
+    point of the box the calibration sphere's centres are drawn in (pipelines/sphere_poses.py).
     """
 
     model: str

@@ -1,4 +1,4 @@
-"""`graspdemo demo`: the paper's eq. 48 target solved from q = 0 by the production solver and the paper's two methods."""
+"""`graspdemo demo`: the eq. 48 target solved from q = 0 by the production solver and the paper's two methods."""
 
 from __future__ import annotations
 
