@@ -10,7 +10,9 @@ Figure 7 is one sample path: from q = 0 the full Newton steps wander before they
 target moved by 1e-16 can take another number of iterations to another IK branch.
 :func:`perturbation_spread` runs the same methods on targets moved by a tiny random rigid motion
 and reports the spread; :func:`to_tolerance` counts iterations to the common 1e-5 stopping rule
-on the eq. 48 target and on the same target with 0.707 read as 1/sqrt(2).
+on the eq. 48 target and on the same target with 0.707 read as 1/sqrt(2); :func:`near_root`
+starts the conventional method at a root of a slightly turned target, where the printed form
+keeps the angle error in a period-2 orbit and the scaled form converges.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ PAPER_BUDGET = 100  # iterations, with the common 1e-5 stopping rule, for the it
 PAPER_TOLERANCE = 1e-5
 PERTURBATION = 1e-12  # [m] and [rad]: size of the random rigid motion applied to the target
 BRANCH_RAD = 1e-3  # two solutions are the same IK branch when every joint agrees within this (mod 2 pi)
+NEAR_ROOT_RAD = (1e-4, 1e-3)  # start angles of the near-root check of the conventional method
+NEAR_ROOT_TARGETS = 5
 
 
 def _two_axes(axes: str):
@@ -81,6 +85,32 @@ def count_branches(qs: list[np.ndarray]) -> int:
         if not any(np.abs((q - b + np.pi) % (2 * np.pi) - np.pi).max() < BRANCH_RAD for b in seen):
             seen.append(q)
     return len(seen)
+
+
+def near_root(chain, rng: np.random.Generator, count: int = NEAR_ROOT_TARGETS) -> list[dict]:
+    """The conventional method started at a root q of a target turned by a small angle (position exact).
+
+    For each start angle in NEAR_ROOT_RAD and ``count`` random roots: the literal method's angle
+    error after PAPER_BUDGET and PAPER_BUDGET + 1 iterations (a period-2 orbit keeps both at the
+    start angle), the largest joint change between those two and between iterations PAPER_BUDGET - 1
+    and PAPER_BUDGET + 1, and the iterations the scaled method needs.
+    """
+    out = []
+    for angle in NEAR_ROOT_RAD:
+        for _ in range(count):
+            q_root = chain.random_configurations(rng, 1)[0]
+            T = perturbed_target(chain.forward(q_root), angle, rng)
+            T[:3, 3] = chain.forward(q_root)[:3, 3]  # orientation only
+            runs = [solve_conventional(chain, T, seed=q_root, max_iterations=n, tolerance=PAPER_TOLERANCE)
+                    for n in (PAPER_BUDGET - 1, PAPER_BUDGET, PAPER_BUDGET + 1)]
+            scaled = solve_conventional_scaled(chain, T, seed=q_root, max_iterations=PAPER_BUDGET,
+                                               tolerance=PAPER_TOLERANCE)
+            out.append({"start_rad": angle, "literal_angle_rad": [r.angle_error_rad for r in runs[1:]],
+                        "literal_step_rad": float(np.abs(runs[2].q - runs[1].q).max()),
+                        "literal_two_step_rad": float(np.abs(runs[2].q - runs[0].q).max()),
+                        "literal_success": bool(runs[1].success),
+                        "scaled_success": bool(scaled.success), "scaled_iterations": int(scaled.iterations)})
+    return out
 
 
 def to_tolerance(chain, T: np.ndarray, methods: dict = METHODS) -> dict:
@@ -140,7 +170,8 @@ def figure7_data(iterations: int = ITERATIONS, perturb: int = 0, seed: int = 0) 
                            "position_error_m": r.position_error_m, "angle_error_rad": r.angle_error_rad},
             "to_tolerance": {"eq48": to_tolerance(chain, T),
                              "eq48_sqrt_half": to_tolerance(chain, eq48_target_sqrt_half())},
-            "sqrt_half_max_abs_diff": float(np.abs(eq48_target_sqrt_half() - T).max())}
+            "sqrt_half_max_abs_diff": float(np.abs(eq48_target_sqrt_half() - T).max()),
+            "near_root": near_root(chain, np.random.default_rng(seed)), "seed": seed}
     if perturb:
         rng = np.random.default_rng(seed)
         data["perturbation"] = perturbation_spread(chain, T, perturb, rng, iterations=iterations)
@@ -232,6 +263,14 @@ def run_figure7(out_png: str, as_json: bool = False, perturb: int = 0, seed: int
         show = lambda r: str(r["iterations"]) if r["success"] else "not converged"  # noqa: E731
         branch = "" if not (a["success"] and b["success"]) else ("; same branch" if same else "; another branch")
         print(f"{n:>19}: {show(a):>13} | {show(b):>13}{branch}")
+    print(f"conventional started at a root of a target turned by a small angle (seed of the roots: {seed}); "
+          f"angle error after {PAPER_BUDGET} | {PAPER_BUDGET + 1} iterations as printed, largest joint change "
+          f"over one | two iterations, iterations of conventional-scaled:")
+    for r in data["near_root"]:
+        a, b = r["literal_angle_rad"]
+        scaled = r["scaled_iterations"] if r["scaled_success"] else "not converged"
+        print(f"  start {r['start_rad']:.0e} rad: {a:.3e} | {b:.3e} rad, {r['literal_step_rad']:.1e} | "
+              f"{r['literal_two_step_rad']:.1e} rad; scaled {scaled}")
     spread = data.get("perturbation")
     if spread:
         print(f"{spread['count']} targets moved by {spread['size']:g} m and rad from eq. 48 (seed {spread['seed']}):")

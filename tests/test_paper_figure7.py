@@ -51,3 +51,14 @@ def test_count_branches_wraps_revolute_angles():
     q = np.array([3.14159, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert count_branches([q, q - 2 * np.pi, q + 1e-5]) == 1
     assert count_branches([q, q + 0.1]) == 2
+
+
+def test_near_root_report(irb):
+    from pipelines.paper_figure7 import NEAR_ROOT_RAD, near_root
+
+    rows = near_root(irb, np.random.default_rng(0), count=1)
+    assert [r["start_rad"] for r in rows] == list(NEAR_ROOT_RAD)
+    for r in rows:
+        assert not r["literal_success"] and r["scaled_success"] and r["scaled_iterations"] <= 3
+        assert min(r["literal_angle_rad"]) > 0.9 * r["start_rad"]  # the angle is held, not reduced
+        assert r["literal_two_step_rad"] < 0.1 * r["literal_step_rad"]  # period 2
