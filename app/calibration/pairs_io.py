@@ -135,7 +135,7 @@ def _read_json(path: Path) -> PairSet:
         unknown = sorted(set(pair) - set(PAIR_KEYS) - set(OPTIONAL_KEYS))
         if unknown:
             valid = ", ".join([*PAIR_KEYS, *OPTIONAL_KEYS])
-            raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; valid keys: {valid}")
+            raise ValueError(f"{where}: unknown key(s) {', '.join(map(_short, unknown))}; valid keys: {valid}")
         if "robot" not in pair:
             raise ValueError(f"{where}: missing 'robot' [x, y, z]")
         for kind, width in PAIR_KEYS.items():
@@ -161,7 +161,8 @@ def _parse_csv(fh, path: Path) -> PairSet:
     unknown = [h for h in header if h not in known]
     if unknown:
         raise ValueError(
-            f"{path}: unknown column(s) {', '.join(unknown)}; valid columns: {', '.join(sorted(known))}"
+            f"{path}: unknown column(s) {', '.join(map(_short, unknown))}; "
+            f"valid columns: {', '.join(sorted(known))}"
         )
     repeated = sorted({h for h in header if header.count(h) > 1})
     if repeated:
