@@ -1,6 +1,7 @@
 """Forward kinematics and Jacobians: against PyBullet, an independent evaluation, finite differences."""
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -137,3 +138,96 @@ def test_unknown_link_is_rejected():
     path, _, _ = robot_urdf("irb4600")
     with pytest.raises(ValueError, match="unknown tip link 'wrist'"):
         chain_from_urdf(path, "base_link", "wrist")
+
+
+# --- unbounded (continuous) joints and URDFs whose root is above the chain ---------------------
+
+DATA = Path(__file__).parent / "data"
+CONTINUOUS = (DATA / "continuous_arm.urdf", "base_link", "end_effector")
+UR5_WORLD = (DATA / "ur5_world.urdf", "base_link", "ee_link")
+
+
+def test_continuous_joints_are_unbounded_and_sampled_within_pi(rng):
+    chain = chain_from_urdf(*CONTINUOUS)
+    assert chain.unbounded.tolist() == [True, False, False, True, False, True]
+    lo, hi = chain.sampling_limits()
+    np.testing.assert_array_equal(lo[chain.unbounded], -np.pi)
+    np.testing.assert_array_equal(hi[chain.unbounded], np.pi)
+    np.testing.assert_array_equal(chain.mid_limits, np.zeros(6))
+    Q = chain.random_configurations(rng, 200)
+    assert np.all((Q >= lo) & (Q <= hi))
+
+
+def test_wrap_unbounded_keeps_the_pose_and_lands_within_pi_of_the_reference(rng):
+    chain = chain_from_urdf(*CONTINUOUS)
+    q = chain.random_configurations(rng, 1)[0] + np.array([6 * np.pi, 0, 0, -4 * np.pi, 0, 2 * np.pi]) + 0.1
+    reference = np.array([3.0, 0.0, 0.0, -9.0, 0.0, 12.0])
+    wrapped = chain.wrap_unbounded(q, reference)
+    assert np.all(np.abs(wrapped - reference)[chain.unbounded] <= np.pi)
+    np.testing.assert_array_equal(wrapped[~chain.unbounded], q[~chain.unbounded])
+    np.testing.assert_allclose(chain.forward(wrapped), chain.forward(q), atol=1e-12)
+
+
+def test_one_sided_limits_sample_one_turn_beyond_the_finite_side():
+    from app.kinematics.chain import Chain
+
+    chain = Chain("c", "b", "t", ("j",), np.zeros(1, int), np.array([[0.0, 0.0, 1.0]]),
+                  np.tile(np.eye(4), (2, 1, 1)), np.array([1.0]), np.array([np.inf]))
+    lo, hi = chain.sampling_limits()
+    assert (lo[0], hi[0]) == (1.0, 1.0 + 2 * np.pi) and not chain.unbounded[0]
+    with pytest.raises(ValueError, match="joint 'j' has limits \\[2, 1\\]"):
+        Chain("c", "b", "t", ("j",), np.zeros(1, int), np.array([[0.0, 0.0, 1.0]]),
+              np.tile(np.eye(4), (2, 1, 1)), np.array([2.0]), np.array([1.0]))
+
+
+@pytest.mark.parametrize("backend", ["production", "compiled", "numpy"])
+def test_continuous_joints_are_solved_by_every_production_backend(backend, rng):
+    from app.ik import ProductionSolver, solve_batch
+
+    chain = chain_from_urdf(*CONTINUOUS)
+    Q_true = chain.random_configurations(rng, 20)
+    targets = chain.forward_batch(Q_true)
+    seeds = chain.random_configurations(rng, 20) + np.where(chain.unbounded, 4 * np.pi, 0.0)
+    seeds = np.clip(seeds, chain.lower, chain.upper)
+    if backend == "production":
+        solver = ProductionSolver(chain)
+        results = [solver.solve(T, s) for T, s in zip(targets, seeds)]
+        Q, ok = np.array([r.q for r in results]), np.array([r.success for r in results])
+    else:
+        res = solve_batch(chain, targets, seeds=seeds, backend=backend)
+        Q, ok = res.q, res.success
+    assert ok.all() and np.all(np.isfinite(Q))
+    assert np.all(np.abs(Q - seeds)[:, chain.unbounded] <= np.pi + 1e-12)
+    np.testing.assert_allclose(chain.forward_batch(Q), targets, atol=1e-9)
+
+
+def test_kernel_projection_leaves_unbounded_joints_free():
+    chain = chain_from_urdf(*CONTINUOUS)
+    q = np.array([9.0, 5.0, -5.0, -20.0, 0.5, 7.0])
+    kernels.project_to_limits(chain.joint_types, chain.lower, chain.upper, q)
+    np.testing.assert_array_equal(q, [9.0, 2.41, -2.66, -20.0, 0.5, 7.0])
+
+
+def test_kdl_copy_keeps_a_root_above_the_base(tmp_path):
+    from pipelines.ik_references import IK_ROOT, kdl_friendly_urdf
+
+    path, base = kdl_friendly_urdf(UR5_WORLD[0], "base_link", tmp_path)
+    assert base == "base_link" and IK_ROOT not in path.read_text()
+    path, base = kdl_friendly_urdf(CONTINUOUS[0], "base_link", tmp_path)
+    assert base == IK_ROOT and '<child link="base_link"/>' in path.read_text()
+
+
+def test_references_work_in_the_base_frame_under_a_world_link(sim, rng):
+    from pipelines.ik_references import PyBulletReference, TracIKReference
+
+    chain = chain_from_urdf(*UR5_WORLD)
+    pybullet = PyBulletReference(chain, UR5_WORLD[0], sim)
+    assert np.abs(pybullet.T_world_base[:3, 3] - [0.1, -0.2, 0.5]).max() < PYBULLET_TOL
+    trac = TracIKReference(chain, UR5_WORLD[0])
+    for q in chain.random_configurations(rng, 5):
+        T = chain.forward(q)
+        r = trac.solve(T, q + 0.05)  # near its answer: TRAC-IK converges within its timeout
+        assert r.success and r.position_error_m <= 1e-5
+    q = chain.random_configurations(rng, 1)[0]
+    r = pybullet.solve(chain.forward(q), q + 0.02)
+    assert r.position_error_m <= 1e-4
