@@ -15,6 +15,7 @@ COMMAND_MODULES = (
     "graspdemo.commands.perception",
     "graspdemo.commands.dataset",
     "graspdemo.commands.run",
+    "graspdemo.commands.throughput",
 )
 
 

@@ -1,59 +1,156 @@
 """The episode's task: the belt line (feeder, belt, light barrier, bins) and its scorer.
 
 The task owns the world and its ground truth: which body an object is, its true class and pose,
-which bin it lies in. The controller (pipelines/pick_controller.py) asks it to run the belt and
-to step time; everything it reads of the ground truth goes through the methods marked
-*ground truth* below, so the places where a decision depends on it are few and named.
+which bin it lies in. It simulates the sensors from it (the light barrier, the belt encoder
+through :class:`~pipelines.cell_interface.Encoder`) and builds the controller's
+:class:`~pipelines.cell_interface.CellInterface`; the controller never holds the world.
+
+Every ground-truth read of the task itself runs inside :meth:`BeltLine.truth`; with
+``guard=True`` (the firewall test) the world's ground-truth accessors raise outside it, so a
+controller that reached for them would fail the test.
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import numpy as np
 
 from app.sim.world import World
 from pipelines.metrics import PickRecord
 
-MISS_ALONG_M = 0.6  # past the pick zone by this much [m] along the belt: out of reach, missed
+MISS_ALONG_M = 0.6  # past the pick line by this much [m] along the belt: out of reach, missed
 ON_BELT_M = 0.12  # an object's base within this height above the belt top is "on the belt"
 BELOW_BELT_M = 0.05  # ... and at most this far below it (resting on the belt, not fallen off)
-SAME_OBJECT_M = 0.1  # a perceived grasp point within this of a body's centre (floor plan) is that body
+SAME_OBJECT_M = 0.1  # a grasp aimed within this of a body's centre (floor plan) was aimed at that body
+FLOOR_BAND_M = 0.1  # an object whose centre is this low, outside every bin, lies on the floor
+BARRIER_BEAM_M = 0.06  # the light barrier is blocked while an object's centre is this far past the pick line
+
+
+class GroundTruthAccess(RuntimeError):
+    """Raised (with ``guard=True``) when something outside the task reads the world's ground truth."""
+
+
+class GuardedObjects(dict):
+    """The world's object registry (body -> SpawnedObject) that refuses reads outside the task."""
+
+    def __init__(self, line, items):
+        super().__init__(items)
+        self._line = line
+
+    def _check(self):
+        self._line.check_truth("objects")
+
+    def __getitem__(self, key):
+        self._check()
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self._check()
+        return super().get(key, default)
+
+    def __iter__(self):
+        self._check()
+        return super().__iter__()
+
+    def __contains__(self, key):
+        self._check()
+        return super().__contains__(key)
+
+    def __len__(self):
+        self._check()
+        return super().__len__()
+
+    def items(self):
+        self._check()
+        return super().items()
+
+    def values(self):
+        self._check()
+        return super().values()
+
+    def keys(self):
+        self._check()
+        return super().keys()
 
 
 class BeltLine(World):
     """The cell plus what a conveyor line adds: a feeder that places the next object every
-    ``spacing_m`` of belt travel, a light barrier at the pick zone that stops the belt, and an
-    observer called after every physics step (the video). The arm and gripper step through
-    :meth:`step`, so the barrier also acts while they move."""
+    ``spacing_m`` of belt travel, a light barrier at the pick line (in "stop-and-go" mode the belt
+    drive's interlock stops the belt when it is blocked), a servo that plays a joint path while
+    anything else steps the world, and an observer called after every physics step (the video)."""
 
-    def __init__(self, config, rng: np.random.Generator, events, spacing_m: float, stop_at_zone: bool,
-                 on_step=None):
+    def __init__(self, config, rng: np.random.Generator, events, spacing_m: float, mode: str,
+                 on_step=None, guard: bool = False):
         self._feed = list(events)
         self._fed = 0
         self.spacing_m = spacing_m
-        self.stop_at_zone = stop_at_zone
+        self.mode = mode
         self.on_step = on_step
-        self.travel_m = 0.0
-        self.claimed: set[int] = set()  # objects a pick cycle owns or gave up on: the barrier ignores them
-        self.carrying: int | None = None  # the body in the gripper on its way to a bin: never "missed"
-        self.passed: list[int] = []  # objects that went past the pick zone, in order
-        self.barrier_body: int | None = None
+        self.belt_travel_m = 0.0
+        self._mute_until_m = 0.0
+        self.barrier_blocked = False
+        self.belt_stops = 0
+        self.passed: list[int] = []  # objects that went past the reachable window, in order
+        self.fell: list[int] = []  # objects that fell to the floor outside the bins, in order
         self.spawned: list = []
+        self.entered_view_s: dict[int, float] = {}  # body -> when it first came into the camera's view
+        self.grasped: int | None = None  # the body between the fingers at the last close (scorer)
+        self.released: int | None = None  # the body between the fingers at the last release (scorer)
+        self.aimed: int | None = None  # the body nearest to where the fingers last closed (scorer)
+        self.aim_error_m = float("nan")  # ... and its centre's horizontal distance from the TCP [m]
+        self._servo = None
+        self._servo_k = 0
+        self._truth_depth = 0
+        self.guard = False
         super().__init__(config, rng)
         self.run_speed_mps = config.belt.speed_mps
+        self.view_upstream_m = self._view_upstream_m()
+        self.guard = guard
+        if guard:
+            self.objects = GuardedObjects(self, self.objects)
+            held_body = self.gripper.held_body
 
+            def guarded_held_body():
+                self.check_truth("gripper.held_body")
+                return held_body()
+
+            self.gripper.held_body = guarded_held_body
+
+    # -- ground truth ------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def truth(self):
+        """The task's own ground-truth reads (scoring, the sensors' simulation) run in here."""
+        self._truth_depth += 1
+        try:
+            yield
+        finally:
+            self._truth_depth -= 1
+
+    def check_truth(self, what: str) -> None:
+        if self.guard and self._truth_depth == 0:
+            raise GroundTruthAccess(f"{what}: ground truth read outside the task")
+
+    def object_pose(self, body: int) -> np.ndarray:
+        self.check_truth("object_pose")
+        return super().object_pose(body)
+
+    # -- the belt -----------------------------------------------------------------------------
     @property
-    def belt_running(self) -> bool:
-        return self.conveyor.speed_mps > 0
+    def belt_speed_mps(self) -> float:
+        return self.conveyor.speed_mps
 
     @property
     def fed_all(self) -> bool:
         return self._fed == len(self._feed)
 
-    def start_belt(self) -> None:
-        self.barrier_body = None
+    def start_belt(self, mute_m: float = 0.0) -> None:
+        self._mute_until_m = self.belt_travel_m + float(mute_m)
         self.conveyor.speed_mps = self.run_speed_mps
 
     def stop_belt(self) -> None:
+        if self.conveyor.speed_mps > 0:
+            self.belt_stops += 1
         self.conveyor.speed_mps = 0.0
 
     def along(self, body: int) -> tuple[float, float]:
@@ -69,61 +166,134 @@ class BeltLine(World):
         return -BELOW_BELT_M <= up <= ON_BELT_M
 
     def on_belt(self) -> list[int]:
-        """Unclaimed objects resting on the belt, in body order."""
-        return [b for b in sorted(self.objects) if b not in self.claimed and self._resting(self.along(b)[1])]
+        """Objects resting on the belt, in body order."""
+        with self.truth():
+            return [b for b in sorted(self.objects) if self._resting(self.along(b)[1])]
+
+    @property
+    def done(self) -> bool:
+        """The episode's end (the task's to say): every object fed and none left on the belt."""
+        return self.fed_all and not self.on_belt()
+
+    def spawn(self, *args, **kwargs):
+        with self.truth():
+            return super().spawn(*args, **kwargs)
+
+    def remove(self, body: int) -> None:
+        with self.truth():
+            super().remove(body)
+
+    def servo_path(self, path) -> None:
+        self._servo, self._servo_k = path, 0
+
+    @property
+    def servo_remaining(self) -> int:
+        return 0 if self._servo is None else self._servo.steps - self._servo_k
 
     def step(self, count: int = 1) -> None:
         for _ in range(int(count)):
-            if self.belt_running:
+            if self._servo is not None:
+                if self._servo_k < self._servo.steps:
+                    self.arm.command(self._servo.positions[self._servo_k], self._servo.velocities[self._servo_k])
+                    self._servo_k += 1
+                else:
+                    self.arm.command(self._servo.positions[-1], np.zeros(self.arm.dof))
+                    self._servo = None
+            with self.truth():
                 self._feed_and_watch()
-            super().step(1)
+                super().step(1)  # the physics: the world's own business
             if self.on_step is not None:
                 self.on_step(self)
 
     def _feed_and_watch(self) -> None:
-        if self._fed < len(self._feed) and self.travel_m >= self._fed * self.spacing_m:
-            e = self._feed[self._fed]
-            xy = self.conveyor.spawn_point[:2] + e.across_m * self.conveyor.lateral[:2]
-            self.spawned.append(self.spawn(e.class_name, xy, e.yaw_rad, size=e.size, mass_kg=e.mass_kg, rgb=e.rgb))
-            self._fed += 1
-        self.travel_m += self.conveyor.speed_mps * self.config.time_step_s
+        if self.belt_speed_mps > 0:
+            if self._fed < len(self._feed) and self.belt_travel_m >= self._fed * self.spacing_m:
+                e = self._feed[self._fed]
+                xy = self.conveyor.spawn_point[:2] + e.across_m * self.conveyor.lateral[:2]
+                self.spawned.append(self.spawn(e.class_name, xy, e.yaw_rad, size=e.size, mass_kg=e.mass_kg,
+                                               rgb=e.rgb))
+                self._fed += 1
+            self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
+        blocked = False
         for body in sorted(self.objects):
-            if body == self.carrying:  # its arc to the bin may pass low over the belt's downstream end
-                continue
             along, up = self.along(body)
-            if along > MISS_ALONG_M and self._resting(up):
+            if self.object_pose(body)[2, 3] < FLOOR_BAND_M:  # fell off the belt (or out of a bin's way)
+                if not any(b.contains(self.object_pose(body)[:3, 3]) for b in self.bins.values()):
+                    self.fell.append(body)
+                    self.remove(body)
+                continue
+            if not self._resting(up):
+                continue
+            if body not in self.entered_view_s and along >= -self.view_upstream_m:
+                self.entered_view_s[body] = self.time_s
+            # A held object's arc to the bin may pass low over the belt's downstream end: not missed.
+            if along > MISS_ALONG_M and body != self.gripper.held_body():
                 self.passed.append(body)
                 self.remove(body)
-            elif (self.stop_at_zone and body not in self.claimed and along >= 0.0 and self._resting(up)
-                  and self.barrier_body is None):
-                self.barrier_body = body
-                self.stop_belt()
+            elif 0.0 <= along <= BARRIER_BEAM_M:
+                blocked = True
+        self.barrier_blocked = blocked
+        if (self.mode == "stop-and-go" and blocked and self.belt_speed_mps > 0
+                and self.belt_travel_m >= self._mute_until_m):
+            self.stop_belt()  # the drive's interlock with the barrier
 
-    # -- ground truth: the scorer's, and the few decisions named in pipelines/pick_controller.py --
-    def true_body(self, grasp_xy) -> int | None:
-        """*Ground truth*: the simulated object nearest (floor plan) to a perceived grasp point
-        (2,) [m], within SAME_OBJECT_M."""
-        best, best_d = None, SAME_OBJECT_M
-        for body in sorted(self.objects):
-            d = float(np.linalg.norm(self.object_pose(body)[:2, 3] - np.asarray(grasp_xy)[:2]))
-            if d < best_d:
-                best, best_d = body, d
-        return best
+    def _view_upstream_m(self) -> float:
+        """How far upstream of the pick line [m] the true camera sees the belt's centre line."""
+        from app.sim import pinhole
+
+        c = self.camera
+        T_cam_base = np.linalg.inv(c.T_base_cam)
+        reach = 0.0
+        for s in np.arange(0.0, self.conveyor.config.length_m / 2, 0.01):
+            uv, z = pinhole.project(c.K, pinhole.transform_points(T_cam_base, self.conveyor.point(-s)[None]))
+            W, H = c.config.width_px, c.config.height_px
+            if z[0] <= 0 or not (0 <= uv[0, 0] <= W - 1 and 0 <= uv[0, 1] <= H - 1):
+                break
+            reach = float(s)
+        return reach
+
+    # -- the scorer ---------------------------------------------------------------------------
+    def on_close(self) -> None:
+        with self.truth():
+            self.grasped = self.gripper.held_body()
+            tcp_xy = self.arm.tcp_pose()[:2, 3]
+            self.aimed = self.grasped if self.grasped is not None else self.body_aimed_at(tcp_xy)
+            if self.aimed is not None:
+                self.aim_error_m = float(np.linalg.norm(self.object_pose(self.aimed)[:2, 3] - tcp_xy))
+
+    def on_release(self) -> None:
+        with self.truth():
+            self.released = self.gripper.held_body()
+
+    def body_aimed_at(self, grasp_xy) -> int | None:
+        """The object nearest (floor plan) to a grasp point (2,) [m], within SAME_OBJECT_M."""
+        with self.truth():
+            best, best_d = None, SAME_OBJECT_M
+            for body in sorted(self.objects):
+                d = float(np.linalg.norm(self.object_pose(body)[:2, 3] - np.asarray(grasp_xy)[:2]))
+                if d < best_d:
+                    best, best_d = body, d
+            return best
+
+    def true_class(self, body: int) -> str:
+        with self.truth():
+            obj = self.objects.get(body)
+        return obj.class_name if obj is not None else next((o.class_name for o in self.spawned if o.body == body), "")
 
     def record(self, index: int, body: int, **fields) -> PickRecord:
-        """*Ground truth*: a pick row for ``body`` with its true class."""
-        obj = self.objects.get(body)
-        cls = obj.class_name if obj is not None else next((o.class_name for o in self.spawned if o.body == body), "")
-        return PickRecord(index=index, body=body, true_class=cls, **fields)
+        """A row for ``body`` with its true class."""
+        return PickRecord(index=index, body=body, true_class=self.true_class(body), **fields)
 
     def grasp_error_m(self, body: int, T_base_tcp: np.ndarray) -> float:
-        """*Ground truth*: horizontal distance [m] of a grasp from the body's centre."""
-        return float(np.linalg.norm(self.object_pose(body)[:2, 3] - T_base_tcp[:2, 3]))
+        """Horizontal distance [m] of a grasp from the body's centre."""
+        with self.truth():
+            return float(np.linalg.norm(self.object_pose(body)[:2, 3] - T_base_tcp[:2, 3]))
 
     def score_placement(self, rec: PickRecord, body: int) -> None:
-        """*Ground truth*: where ``body`` (the one released for ``rec``) lies now: outcome "placed"
-        (in a bin) or "dropped", the bin's name, and whether it is the bin of its true class."""
-        position = self.object_pose(body)[:3, 3] if body in self.objects else np.full(3, np.nan)
+        """Where ``body`` lies now: outcome "placed" (in a bin) or "dropped", the bin's name, and
+        whether it is the bin of its true class."""
+        with self.truth():
+            position = self.object_pose(body)[:3, 3] if body in self.objects else np.full(3, np.nan)
         inside = [name for name, b in self.bins.items() if b.contains(position)]
         rec.placed_bin = inside[0] if inside else ""
         rec.outcome = "placed" if inside else "dropped"
@@ -131,6 +301,7 @@ class BeltLine(World):
 
     def score_bins(self, picks: list[PickRecord]) -> None:
         """Read the bins at the end: an object counts where it finally lies."""
-        for p in picks:
-            if p.outcome in ("placed", "dropped") and p.body in self.objects:
-                self.score_placement(p, p.body)
+        with self.truth():
+            for p in picks:
+                if p.outcome in ("placed", "dropped") and p.body in self.objects:
+                    self.score_placement(p, p.body)

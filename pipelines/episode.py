@@ -6,8 +6,9 @@ The roles, as dm_control separates them:
 
 - the **task** (pipelines/belt_line.py): the belt line (feeder, belt, light barrier, bins) and
   the scorer, the only code that reads ground truth;
-- the **controller** (pipelines/pick_controller.py, planning in pipelines/pick_planner.py): the
-  pick cycle, from camera frames and the calibrated extrinsics;
+- the **controller** (pipelines/tracking_controller.py or pipelines/pick_controller.py, by
+  ``belt.mode``; planning in pipelines/pick_planner.py and pipelines/belt_sync.py): the pick
+  cycle, from the sensors of pipelines/cell_interface.py only;
 - the **recorder** (pipelines/recorder.py): the metrics JSON after every pick, the video and the
   summary PNG.
 
@@ -26,10 +27,17 @@ import numpy as np
 from app.sim import pinhole
 from app.sim.objects import SpawnSchedule, plan_spawns
 from pipelines.belt_line import BeltLine
+from pipelines.cell_interface import CellInterface, Encoder
 from pipelines.cell_setup import extrinsic_errors, extrinsics, make_detector
-from pipelines.pick_controller import PickController
+from pipelines.faults import SpuriousDetections
+from pipelines.pick_controller import StopAndGoController
 from pipelines.recorder import EpisodeRecorder, output_paths
 from pipelines.scenario import Scenario
+from pipelines.tracking_controller import TrackingController
+
+CONTROLLERS = {"tracking": TrackingController, "stop-and-go": StopAndGoController}
+RELEASE_SETTLE_STEPS = 120  # after the last action, before the bins are read
+ENCODER_STREAM, FAULT_STREAM = 1, 2  # the encoder's and the faults' generators: default_rng([seed, stream])
 
 
 def calibrate(scenario: Scenario, seed: int, calibration_file: str | None = None) -> tuple[np.ndarray, dict]:
@@ -52,11 +60,14 @@ def calibrate(scenario: Scenario, seed: int, calibration_file: str | None = None
 
 class Episode:
     """Runs one scenario with one seed; see the module docstring. ``detector``: a callable frame
-    detector, ``detect(frame) -> detections`` (default: the scenario's kind, pipelines.cell_setup)."""
+    detector, ``detect(frame) -> detections`` (default: the scenario's kind, pipelines.cell_setup);
+    ``guard``: the world's ground truth raises when read outside the task (the firewall test)."""
 
     def __init__(self, scenario: Scenario, seed: int, out_dir, video: bool = True, detector=None,
-                 detector_kind: str | None = None, calibration_file: str | None = None, progress=None):
+                 detector_kind: str | None = None, calibration_file: str | None = None, progress=None,
+                 guard: bool = False):
         self.scenario = scenario
+        self.guard = guard
         self.seed = int(seed)
         self.out_dir = Path(out_dir)
         self.paths = output_paths(scenario, self.seed, self.out_dir, video)
@@ -75,17 +86,47 @@ class Episode:
         schedule = SpawnSchedule(count=s.objects.count, spacing_m=s.objects.spacing_m, classes=s.objects.classes,
                                  lateral_jitter_m=s.objects.lateral_jitter_m)
         events = plan_spawns(schedule, cell.classes, s.belt.speed_mps, cell.time_step_s, rng)
-        with BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.stop_at_pick_zone, log.on_step) as line:
+        with BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.mode, log.on_step, guard=self.guard) as line:
+            log.bind(line)
             log.start_step = line.steps
             detector = self.detector if self.detector is not None else make_detector(self.detector_kind, line)
+            if s.faults.spurious_detections_per_frame > 0:
+                detector = SpuriousDetections(detector, s.faults.spurious_detections_per_frame,
+                                              np.random.default_rng([self.seed, FAULT_STREAM]))
+            encoder = Encoder(line, s.belt.encoder_noise_m, np.random.default_rng([self.seed, ENCODER_STREAM]))
+            interface = CellInterface(line, detector, T_base_cam, encoder)
+            controller = CONTROLLERS[s.belt.mode](s, interface, log)
             if self.video_on:
                 log.open_video(cell.classes, cell.time_step_s)
             try:
-                data = PickController(s, line, detector, T_base_cam, log).run()
+                data = self._loop(line, controller, log)
             finally:
                 log.close_video()
         log.write_summary_png(data)
         return data
+
+    def _loop(self, line: BeltLine, controller, log: EpisodeRecorder) -> dict:
+        limit = line.steps + int(round(self.scenario.time_limit_s / line.config.time_step_s))
+        log.phase = "belt running"
+        line.start_belt()
+        while line.steps < limit and not line.done:
+            controller.act()
+            self._record_passed(line, log)
+        self._record_passed(line, log)
+        line.step(RELEASE_SETTLE_STEPS)
+        for body in line.on_belt():  # still on the belt at the time limit
+            log.missed(body, "time limit")
+        line.score_bins(log.picks)
+        return log.write(line, final=True)
+
+    @staticmethod
+    def _record_passed(line: BeltLine, log: EpisodeRecorder) -> None:
+        for body in line.passed:
+            log.missed(body, "passed the pick zone")
+        for body in line.fell:
+            log.fell(body)
+        line.passed.clear()
+        line.fell.clear()
 
 
 def run_episode(scenario: Scenario, seed: int = 0, out_dir="out/episodes", video: bool = True, detector=None,

@@ -47,6 +47,39 @@ class PickRecord:
     cycle_s_sim: float = float("nan")
     cycle_s_wall: float = float("nan")
     phases_s_sim: dict = field(default_factory=dict)
+    released_s_sim: float = float("nan")
+
+
+@dataclass
+class Attempt:
+    """One grasp attempt, as the controller saw it, and what the scorer found.
+
+    track: the controller's track id; class_name/score: what the detector said; result:
+    "released" (over the bin of ``class_name``), "empty" (the fingers closed on nothing),
+    "lost" (the object left the fingers before the bin) or "unreachable" (no motion to it);
+    reason: why not released. body/true_class: the scorer's ground truth (the object between the
+    fingers when they closed, else the one nearest to where they closed; -1: none).
+    """
+
+    index: int
+    track: int
+    class_name: str
+    score: float
+    result: str = "unreachable"
+    reason: str = ""
+    grasp_T_base_tcp: list | None = None
+    grasp_width_m: float = float("nan")
+    ik_iterations: int = 0
+    ik_position_error_m: float = float("nan")
+    ik_angle_error_rad: float = float("nan")
+    start_s_sim: float = float("nan")
+    released_s_sim: float = float("nan")
+    cycle_s_sim: float = float("nan")
+    cycle_s_wall: float = float("nan")
+    phases_s_sim: dict = field(default_factory=dict)
+    closed: bool = False
+    body: int = -1
+    true_class: str = ""
 
 
 def _clean(value):
@@ -76,8 +109,14 @@ def write_json(path: Path, data: dict) -> Path:
     return path
 
 
-def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: float) -> dict:
-    """Per-episode figures from the pick rows: rates over all ``objects`` fed onto the belt."""
+def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: float, attempts=(),
+                   first_seen_s: float | None = None) -> dict:
+    """Per-episode figures from the pick rows: rates over all ``objects`` fed onto the belt.
+
+    missed: objects that left the reachable window (or stayed on the belt) without an attempt;
+    false_attempts: attempts whose fingers closed where no object was; picks_per_hour_sim: objects
+    placed in the right bin per hour of simulated time from ``first_seen_s`` (the first object
+    entering the camera's view) to the last such placement (``span_s_sim``)."""
     placed = [p for p in picks if p.outcome == "placed"]
     correct = [p for p in placed if p.correct]
     cycles = [p.cycle_s_sim for p in picks if p.outcome in ("placed", "dropped") and np.isfinite(p.cycle_s_sim)]
@@ -88,16 +127,22 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
     unhandled = objects - len(picks)
     if unhandled:
         outcomes["not_reached"] = unhandled
+    releases = [p.released_s_sim for p in correct if np.isfinite(p.released_s_sim)]
+    span = max(releases) - first_seen_s if releases and first_seen_s is not None else float("nan")
     return {
         "objects": objects,
         "placed": len(placed),
         "placed_correct": len(correct),
         "placed_correct_rate": len(correct) / objects if objects else float("nan"),
-        "missed": sum(1 for p in picks if p.outcome != "placed") + unhandled,
+        "missed": outcomes.get("missed", 0) + unhandled,
+        "not_placed": objects - len(placed),
+        "false_attempts": sum(1 for a in attempts if a.closed and a.body < 0),
+        "attempts": len(attempts),
         "outcomes": outcomes,
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
         "mean_cycle_s_wall": float(np.mean(walls)) if walls else float("nan"),
-        "picks_per_hour_sim": 3600.0 * len(correct) / sim_s if sim_s > 0 else float("nan"),
+        "picks_per_hour_sim": 3600.0 * len(correct) / span if span > 0 else float("nan"),
+        "span_s_sim": span,
         "sim_s": sim_s,
         "wall_s": wall_s,
         "wall_s_per_pick": wall_s / max(len(picks), 1),
@@ -122,24 +167,28 @@ def merge(episodes: list[dict]) -> dict:
               if p["outcome"] in ("placed", "dropped") and p["cycle_s_sim"] is not None]
     picks = sum(len(e["picks"]) for e in episodes)
     wall = sum(e["wall_s"] for e in episodes)
-    sim = sum(e["sim_s"] for e in episodes)
+    span = sum(e["span_s_sim"] or 0.0 for e in episodes)
     outcomes: dict[str, int] = {}
     for e in episodes:
         for k, v in e["outcomes"].items():
             outcomes[k] = outcomes.get(k, 0) + v
     return _clean({
         "scenario": episodes[0]["scenario"] if episodes else "",
+        "belt_mode": episodes[0].get("belt_mode", "") if episodes else "",
         "episodes": len(episodes),
         "seeds": [e["seed"] for e in episodes],
         "objects": objects,
         "placed_correct": correct,
         "placed_correct_rate": correct / objects if objects else float("nan"),
         "outcomes": outcomes,
+        "missed": sum(e["missed"] for e in episodes),
+        "false_attempts": sum(e.get("false_attempts", 0) for e in episodes),
+        "belt_stops": sum(e.get("belt_stops", 0) for e in episodes),
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
-        "picks_per_hour_sim": 3600.0 * correct / sim if sim > 0 else float("nan"),
+        "picks_per_hour_sim": 3600.0 * correct / span if span > 0 else float("nan"),
         "wall_s": wall,
         "wall_s_per_pick": wall / max(picks, 1),
-        "real_time_factor": sim / wall if wall > 0 else float("nan"),
+        "real_time_factor": sum(e["sim_s"] for e in episodes) / wall if wall > 0 else float("nan"),
         "success": all(e["success"]["met"] for e in episodes),
         "calibration_error_mm_max": max((e["calibration"].get("translation_error_mm") or 0.0) for e in episodes)
         if episodes else None,

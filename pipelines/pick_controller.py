@@ -1,22 +1,23 @@
-"""The episode's controller: the pick cycle, from a camera frame to a released object.
+"""The cell's controller: from sensor readings to picks, in either belt mode.
 
-It runs the belt and steps time through the task (pipelines/belt_line.py), perceives with the
-detector and the *calibrated* extrinsics (never the simulator's camera pose), plans with
-pipelines/pick_planner.py and drives the arm and gripper. Order, every loop bounded in
-simulation steps:
+It sees only the :class:`~pipelines.cell_interface.CellInterface`: camera frames through the
+detector, the calibrated extrinsics, the belt encoder, the light barrier, the fingers' opening
+and the arm's joints. Each frame's detections become perceived objects (masks and depth to
+robot-frame clouds through the calibrated extrinsics, pipelines/perception.py) and then tracks
+in the belt's frame (pipelines/tracks.py). What it attempts, and why it stops, it reports to the
+recorder as :class:`~pipelines.metrics.Attempt` rows; whether an attempt held a real object is
+for the scorer to say, not the controller.
 
-1. **Belt**: the feeder puts the scenario's objects on the belt's upstream end, one every
-   ``spacing_m`` of belt travel; with ``belt.stop_at_pick_zone`` the light barrier stops the belt
-   when an object reaches the pick zone.
-2. **Pick cycle** (belt stopped): camera frame -> detector -> ``perceive`` -> the most downstream
-   object in the pick zone -> production IK for the pose above it, joint move, linear descend,
-   close, lift; the grasp is checked by the gripper's contacts after the lift, a failed grasp is
-   retried ``grasp.retries`` times from a fresh frame; the belt restarts once the object is up;
-   carry to the bin of the *detected* class, release, back home.
+Two belt modes (scenario ``belt.mode``):
 
-Ground truth enters decisions in two places, both through the task's ``true_body``: which
-detections were already handled (claimed objects are skipped), and which fresh detection a
-retry goes for.
+- **stop-and-go** (:class:`StopAndGoController`): the light barrier at the pick line stops the
+  belt (the drive's interlock); with the belt stopped: a frame, the most downstream open track
+  in the zone, a joint move above it, a linear descend, close, lift; the grasp is checked by the
+  finger opening after the lift and retried ``grasp.retries`` times from a fresh frame; the
+  belt restarts once the object is up; carry to the bin of the detected class, release, home.
+  With nothing graspable at the barrier the belt restarts with the barrier muted.
+- **tracking** (pipelines/tracking_controller.py): the belt never stops; the arm intercepts
+  each object and follows it while it closes.
 """
 
 from __future__ import annotations
@@ -25,204 +26,214 @@ import time
 
 import numpy as np
 
-from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
-from pipelines.belt_line import MISS_ALONG_M, BeltLine
-from pipelines.metrics import PickRecord
+from app.sim.gripper import CLOSED_EMPTY_M, FINGERTIP_BEYOND_TCP_M
+from pipelines.metrics import Attempt
 from pipelines.pick_planner import PickPlanner
-from pipelines.recorder import EpisodeRecorder
+from pipelines.tracks import TrackBook
 
 ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may still be picked
-BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long (the barrier acts every step)
-RELEASE_SETTLE_STEPS = 120  # after the last release, before the bins are read
+ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
+BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
+IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
+BARRIER_MUTE_M = 0.15  # belt travel the barrier ignores after a restart past an object given up on
+DROP_GRID = 3  # release points per bin: a DROP_GRID x DROP_GRID grid over its floor
+DROP_PITCH_M = 0.10  # their spacing [m] (inside a 0.46 m bin, a rolling object stays clear of the walls)
+DROP_LOWER_M = 0.0  # release this far below the bin's drop point
 
 
-class PickController:
-    """Runs the line until every object is handled or ``time_limit_s`` (simulated) has passed.
-    ``detector``: ``detect(frame) -> list[Detection]``; ``T_base_cam``: the calibrated camera
-    pose (4, 4); ``log``: the recorder it reports to."""
+class LineController:
+    """What both modes share: perception into tracks, the record of each attempt, the carry.
+    ``track_from_m``: how far upstream of the pick line detections start tracks."""
 
-    def __init__(self, scenario, line: BeltLine, detector, T_base_cam: np.ndarray, log: EpisodeRecorder):
+    track_from_m = ZONE_BEHIND_M
+
+    def __init__(self, scenario, cell, log):
         self.scenario = scenario
-        self.line = line
-        self.detector = detector
-        self.T_base_cam = T_base_cam
+        self.cell = cell
         self.log = log
-        self.planner = PickPlanner(line, scenario.grasp)
+        self.planner = PickPlanner(cell, scenario.grasp)
+        self.tracks = TrackBook(cell.belt.direction)
+        self.placed_in: dict[str, int] = {}  # the controller's count of releases per bin
 
-    def run(self) -> dict:
-        s, world = self.scenario, self.line
-        limit = world.steps + int(round(s.time_limit_s / world.config.time_step_s))
-        self.log.phase = "belt running"
-        world.start_belt()
-        while world.steps < limit:
-            self._record_passed()
-            if world.fed_all and not world.on_belt():
-                break
-            if not world.belt_running or (not s.belt.stop_at_pick_zone and self._in_zone()):
-                self._cycle()
-                if not world.belt_running:
-                    world.start_belt()
-                self.log.phase = "belt running"
-            else:
-                world.step(BELT_CHUNK_STEPS)
-        self._record_passed()
-        world.step(RELEASE_SETTLE_STEPS)
-        for body in world.on_belt():  # still on the belt at the time limit
-            self.log.picks.append(world.record(len(self.log.picks), body, outcome="missed", reason="time limit"))
-        world.score_bins(self.log.picks)
-        return self.log.write(world, final=True)
-
-    def _in_zone(self) -> bool:
-        return any(self.line.along(b)[0] >= 0.0 for b in self.line.on_belt())
-
-    def _record_passed(self) -> None:
-        world, picks = self.line, self.log.picks
-        recorded = {p.body for p in picks}
-        for body in world.passed:
-            if body not in recorded:
-                picks.append(world.record(len(picks), body, outcome="missed", reason="passed the pick zone"))
-                recorded.add(body)
-        world.passed.clear()
-
-    def _perceive(self):
+    # -- perception ---------------------------------------------------------------------------
+    def observe(self) -> float:
+        """A frame into the tracks; returns the frame's encoder travel reading [m]."""
         from pipelines.perception import perceive
 
-        world = self.line
         self.log.phase = "perceive"
-        frame = world.camera.render(world.steps)
-        detections = self.detector.detect(frame)
-        perceived = perceive(detections, frame.depth_m, frame.K, self.T_base_cam, far_m=world.camera.config.far_m)
-        self.log.overlay = list(detections)
-        zone = []
-        for obj in perceived:
-            rel = obj.grasp.T_base_tcp[:3, 3] - world.conveyor.pick_point
-            along = float(rel @ world.conveyor.direction)
-            across = float(rel @ world.conveyor.lateral)
-            if -ZONE_BEHIND_M <= along <= MISS_ALONG_M and abs(across) <= world.conveyor.config.width_m / 2:
-                zone.append((along, obj))
-        zone.sort(key=lambda t: -t[0])  # most downstream first
-        return [obj for _, obj in zone]
+        seen = self.cell.detect()
+        perceived = perceive(seen.detections, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m)
+        self.log.overlay = list(seen.detections)
+        belt = self.cell.belt
+        in_zone = [o for o in perceived
+                   if -self.track_from_m <= belt.along(o.grasp.T_base_tcp[:3, 3]) <= ZONE_AHEAD_M
+                   and abs(belt.across(o.grasp.T_base_tcp[:3, 3])) <= belt.width_m / 2]
+        self.tracks.update(in_zone, seen.travel_m, lambda T: self._in_view(T, seen))
+        return seen.travel_m
 
-    def _cycle(self) -> None:
-        world, g = self.line, self.scenario.grasp
-        start_step, start_wall = world.steps, time.perf_counter()
+    def _in_view(self, T_base_tcp: np.ndarray, seen, margin_px: int = IN_VIEW_MARGIN_PX) -> bool:
+        """Whether a grasp point lies in the pick zone and inside the frame (by the calibration and
+        K), ``margin_px`` from its edges."""
+        from app.sim import pinhole
+
+        point = T_base_tcp[:3, 3]
+        belt = self.cell.belt
+        if not (-self.track_from_m <= belt.along(point) <= ZONE_AHEAD_M):
+            return False
+        uv, z = pinhole.project(seen.K, pinhole.transform_points(np.linalg.inv(self.cell.T_base_cam), point[None]))
+        H, W = seen.depth_m.shape
+        u, v = uv[0]
+        return bool(z[0] > 0 and margin_px <= u < W - margin_px and margin_px <= v < H - margin_px)
+
+    def grasp_pose(self, T: np.ndarray, grasp) -> np.ndarray:
+        """A perceived grasp with the finger tips kept above the belt and the wrist above the
+        object's top (pipelines/pick_planner.py)."""
+        return self.planner.grasp_pose_from(T, grasp)
+
+    # -- records ------------------------------------------------------------------------------
+    def new_attempt(self, track) -> Attempt:
+        self.log.phase = "plan"
+        return Attempt(index=len(self.log.attempts), track=track.id, class_name=track.class_name,
+                       score=track.score, start_s_sim=self.cell.time_s)
+
+    def finish(self, att: Attempt, start_wall: float, phases: dict) -> None:
+        att.cycle_s_sim = self.cell.time_s - att.start_s_sim
+        att.cycle_s_wall = time.perf_counter() - start_wall
+        att.phases_s_sim = phases
+        self.log.overlay = []
+        self.log.attempt(att)
+
+    def holding(self) -> bool:
+        """The finger opening after a close: fully closed means nothing is between them."""
+        return self.cell.finger_opening_m() >= CLOSED_EMPTY_M
+
+    def drop_point(self, class_name: str) -> np.ndarray:
+        """Where to release an object of the detected class (a class without a bin: the first bin):
+        over the next cell of a DROP_GRID x DROP_GRID grid on the bin's floor, so that the objects
+        the controller has placed there (its own count) spread out instead of piling up."""
+        points = self.cell.drop_points
+        name = class_name if class_name in points else next(iter(points))
+        k = self.placed_in.get(name, 0)
+        self.placed_in[name] = k + 1
+        i, j = divmod(k % (DROP_GRID * DROP_GRID), DROP_GRID)
+        offset = (np.array([i, j], dtype=float) - (DROP_GRID - 1) / 2) * DROP_PITCH_M
+        return points[name] + np.array([offset[0], offset[1], -DROP_LOWER_M])
+
+
+class StopAndGoController(LineController):
+    """The stop-and-go cycle (module docstring)."""
+
+    def act(self) -> None:
+        """One decision: wait while the belt runs, else handle the zone."""
+        if self.cell.belt_running:
+            self.cell.wait(BELT_CHUNK_STEPS)
+            return
+        self.observe()
+        belt = self.cell.belt
+        travel, _ = self.cell.encoder.read()
+        candidates = sorted(self.tracks.open_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
+        if not candidates:
+            self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)
+            return
+        self._cycle(candidates[0])
+        if not self.cell.belt_running:
+            self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)
+
+    def _cycle(self, track) -> None:
+        g = self.scenario.grasp
+        cell = self.cell
+        start_wall = time.perf_counter()
         phases: dict[str, float] = {}
 
-        def mark(name: str, since: int) -> int:
-            phases[name] = phases.get(name, 0.0) + (world.steps - since) * world.config.time_step_s
-            return world.steps
+        def mark(name: str, since: float) -> float:
+            phases[name] = phases.get(name, 0.0) + cell.time_s - since
+            return cell.time_s
 
-        trigger = world.barrier_body
-        candidates = [(world.true_body(o.grasp.T_base_tcp[:2, 3]), o) for o in self._perceive()]
-        # What was given up on stays visible; the next object is the most downstream of the rest.
-        candidates = [(b, o) for b, o in candidates if b not in world.claimed]
-        body, obj = candidates[0] if candidates else (None, None)
-        if body is None:
-            stuck = trigger if trigger is not None else next(iter(world.on_belt()), None)
-            if stuck is not None:
-                world.claimed.add(stuck)
-                self.log.add(world, world.record(len(self.log.picks), stuck, outcome="not_detected",
-                                                 reason="no detection in the zone", start_s_sim=world.time_s))
-            self.log.overlay = []
-            return
-        world.claimed.add(body)
-        rec = world.record(len(self.log.picks), body, class_name=obj.class_name, score=obj.score,
-                           start_s_sim=world.time_s)
-        held = None
+        att = self.new_attempt(track)
+        held = False
         for attempt in range(1 + g.retries):
-            rec.attempts = attempt + 1
-            T = self.planner.grasp_pose(obj)
-            rec.grasp_width_m = float(obj.grasp.width_m)
-            rec.grasp_error_m = world.grasp_error_m(body, T)
-            held, reason = self._grasp(T, obj.grasp, rec, mark)
-            if held is not None:
+            track.attempts += 1
+            travel, _ = cell.encoder.read()
+            T = self.grasp_pose(track.T_base_tcp(travel), track.grasp)
+            att.grasp_width_m = float(track.grasp.width_m)
+            held, att.reason = self._grasp(T, track.grasp, att, mark)
+            if held:
                 break
-            rec.reason = reason
             self.log.phase = "retry" if attempt < g.retries else "give up"
-            t = world.steps
-            world.gripper.open()
-            world.arm.move_joints(world.config.arm.home_q)
+            t = cell.time_s
+            cell.gripper_open()
+            cell.arm.move_joints(cell.home_q)
             mark("retry", t)
             if attempt < g.retries:
-                fresh = [o for o in self._perceive() if world.true_body(o.grasp.T_base_tcp[:2, 3]) == body] \
-                    if body in world.objects else []
-                if not fresh:
+                before = track.detections
+                self.observe()
+                if track.detections == before:  # not seen again where it was
                     break
-                obj = fresh[0]
-        if held is None:
-            rec.outcome = "unreachable" if rec.reason.startswith(("IK", "approach", "descend")) else "grasp_failed"
+        if not held:
+            att.result = "unreachable" if att.reason.startswith(("IK", "approach", "descend")) else "empty"
+            track.state = "given_up"
         else:
-            rec.reason = "" if held == body else f"held body {held}, not the target {body}"
-            world.start_belt()  # the zone is clear once the object is up
-            self._place(rec, held, mark)
-        self.log.overlay = []
-        rec.cycle_s_sim = (world.steps - start_step) * world.config.time_step_s
-        rec.cycle_s_wall = time.perf_counter() - start_wall
-        rec.phases_s_sim = phases
-        self.log.add(world, rec, announce=True)
+            track.state = "done"
+            self.tracks.close_duplicates(track)
+            cell.belt_start()  # the zone is clear once the object is up
+            self._place(att, mark)
+        self.finish(att, start_wall, phases)
 
-    def _grasp(self, T: np.ndarray, grasp, rec: PickRecord, mark) -> tuple[int | None, str]:
-        """Approach above, descend, close, lift; (held body or None, reason)."""
+    def _grasp(self, T: np.ndarray, grasp, att: Attempt, mark) -> tuple[bool, str]:
+        """Approach above, descend, close, lift; (holding, reason)."""
         g = self.scenario.grasp
-        top_z_m = grasp.top_z_m
-        world = self.line
-        arm, gripper = world.arm, world.gripper
+        cell = self.cell
+        arm = cell.arm
         self.log.phase = "approach"
-        t = world.steps
-        T, T_above, q_above = self.planner.plan_grasp(T, grasp, rec)
+        t = cell.time_s
+        T, T_above, q_above = self.planner.plan_grasp(T, grasp, att)
         if T is None:
-            return None, "IK: no collision-free solution for the grasp (any jaw direction)"
-        rec.grasp_T_base_tcp = T.tolist()
-        gripper.open()
+            return False, "IK: no collision-free solution for the grasp (any jaw direction)"
+        att.grasp_T_base_tcp = T.tolist()
+        cell.gripper_open()
         move = arm.move_joints(q_above, settle=False)
         t = mark("approach", t)
         if not move.ok:
-            return None, f"approach: {move.reason}"
+            return False, f"approach: {move.reason}"
         self.log.phase = "descend"
         move = arm.move_linear(T, speed_mps=g.descend_speed_mps, settle=False)
         t = mark("descend", t)
         if not move.ok:
-            return None, f"descend: {move.reason}"
-        lag = float(np.linalg.norm(arm.tcp_pose()[:3, 3] - T[:3, 3]))
+            return False, f"descend: {move.reason}"
+        lag = float(np.linalg.norm(cell.chain.forward(arm.q())[:3, 3] - T[:3, 3]))
         if lag > MAX_TCP_LAG_M:
-            return None, f"descend: the TCP is {1000 * lag:.1f} mm from the grasp pose (blocked)"
+            return False, f"descend: the TCP is {1000 * lag:.1f} mm from the grasp pose (blocked)"
         self.log.phase = "close"
-        gripper.close(g.force_n)
+        cell.gripper_close(g.force_n)
+        att.closed = True
         t = mark("close", t)
         self.log.phase = "lift"
         T_lift = T.copy()
-        T_lift[2, 3] = max(T[2, 3] + g.lift_height_m, top_z_m + FINGERTIP_BEYOND_TCP_M + g.approach_height_m)
+        T_lift[2, 3] = max(T[2, 3] + g.lift_height_m, grasp.top_z_m + FINGERTIP_BEYOND_TCP_M + g.approach_height_m)
         move = arm.move_linear(T_lift, speed_mps=g.descend_speed_mps, settle=False)
         mark("lift", t)
-        held = gripper.held_body()
-        if held is None:
-            return None, "grasp check: nothing between the fingers after the lift"
+        if not self.holding():
+            return False, "grasp check: the fingers closed on nothing"
         if not move.ok:
-            return None, f"lift: {move.reason}"
-        return held, ""
+            return False, f"lift: {move.reason}"
+        return True, ""
 
-    def _place(self, rec: PickRecord, held: int, mark) -> None:
-        world = self.line
-        arm, gripper = world.arm, world.gripper
-        self.log.phase = f"carry to bin {rec.class_name}"
-        t = world.steps
-        target = world.bins.get(rec.class_name)
-        if target is None:  # a detector class without a bin: the first bin collects it
-            target = next(iter(world.bins.values()))
-        q_drop, reason = self.planner.carry_goal(target.drop_point)
-        world.carrying = held
-        try:
-            move = arm.follow(self.planner.carry_path(arm.target, q_drop), settle=False) if q_drop is not None else None
-        finally:
-            world.carrying = None
+    def _place(self, att: Attempt, mark) -> None:
+        cell = self.cell
+        arm = cell.arm
+        self.log.phase = f"carry to bin {att.class_name}"
+        t = cell.time_s
+        q_drop, reason = self.planner.carry_goal(self.drop_point(att.class_name))
+        move = arm.follow(self.planner.carry_path(arm.target, q_drop), settle=False) if q_drop is not None else None
         t = mark("carry", t)
         self.log.phase = "release"
-        gripper.open()
+        att.result = "released" if self.holding() else "lost"
+        cell.gripper_open()
+        att.released_s_sim = cell.time_s
         t = mark("release", t)
         self.log.phase = "retreat"
-        arm.move_joints(world.config.arm.home_q)
+        arm.move_joints(cell.home_q)
         mark("retreat", t)
-        world.score_placement(rec, held)
         if move is None or not move.ok:
-            rec.reason = f"carry: {reason if move is None else move.reason}"
+            att.reason = f"carry: {reason if move is None else move.reason}"

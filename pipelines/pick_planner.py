@@ -1,7 +1,7 @@
 """Where the arm goes in a pick: the grasp pose it can reach on its home branch, and the carry.
 
-Pure planning against the cell's kinematic model (the chain, the belt's and bins' geometry, the
-arm's collision check at a configuration): it moves nothing. The controller
+Pure planning against the cell's static model (the chain, the belt's and bins' geometry, the
+arm's collision check at a configuration): it moves nothing and reads no ground truth. The controller
 (pipelines/pick_controller.py) executes what it returns.
 """
 
@@ -11,7 +11,6 @@ import numpy as np
 
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.spatial import rot_z
-from pipelines.metrics import PickRecord
 
 # The wrist (link5's housing) reaches 25 mm below the TCP in a top-down pose (measured from its
 # AABB at the pick zone): the TCP may go at most this far below an object's top, or the wrist
@@ -28,29 +27,31 @@ MAX_JOINT_JUMP_RAD = 0.5
 
 
 class PickPlanner:
-    """Grasp and carry planning for one cell. ``world``: the cell (its chain, arm solver, belt,
-    bins and collision check); ``settings``: the scenario's [grasp] table (GraspSpec)."""
+    """Grasp and carry planning for one cell. ``cell``: the controller's
+    :class:`~pipelines.cell_interface.CellInterface` (the chain, the arm's solver, the belt's
+    geometry, the collision check against the static scenery); ``settings``: the scenario's
+    [grasp] table (GraspSpec)."""
 
-    def __init__(self, world, settings):
-        self.world = world
+    def __init__(self, cell, settings):
+        self.cell = cell
         self.settings = settings
         self._T_ready = None
 
-    def grasp_pose(self, obj) -> np.ndarray:
-        """The perceived grasp with the finger tips kept above the belt and the wrist above the
-        object's top."""
-        T = obj.grasp.T_base_tcp.copy()
-        floor_z = self.world.conveyor.pick_point[2] + FINGERTIP_BEYOND_TCP_M + self.settings.fingertip_clearance_m
-        T[2, 3] = max(T[2, 3], floor_z, obj.grasp.top_z_m - MAX_TCP_BELOW_TOP_M)
+    def grasp_pose_from(self, T_base_tcp: np.ndarray, grasp) -> np.ndarray:
+        """The perceived grasp pose ``T_base_tcp`` (4, 4) (where the object is now) with the finger
+        tips kept above the belt and the wrist above the object's top (``grasp.top_z_m``)."""
+        T = np.asarray(T_base_tcp, dtype=float).copy()
+        floor_z = self.cell.belt.pick_point[2] + FINGERTIP_BEYOND_TCP_M + self.settings.fingertip_clearance_m
+        T[2, 3] = max(T[2, 3], floor_z, grasp.top_z_m - MAX_TCP_BELOW_TOP_M)
         return T
 
     def pick_ready_q(self) -> np.ndarray:
         """The reference every grasp is solved near: home (beside the pick zone, TCP down)."""
-        q_home = np.array(self.world.config.arm.home_q)
-        self._T_ready = self.world.chain.forward(q_home)
+        q_home = np.array(self.cell.home_q)
+        self._T_ready = self.cell.chain.forward(q_home)
         return q_home
 
-    def plan_grasp(self, T: np.ndarray, grasp, rec: PickRecord):
+    def plan_grasp(self, T: np.ndarray, grasp, rec):
         """(T_grasp, T_above, q_above) for the best of the equivalent jaw directions: the
         perceived one and its half turn (a parallel jaw is symmetric), and, when the object's
         length also fits between the open jaws with JAW_MARGIN_M to spare, the two quarter turns
@@ -65,7 +66,7 @@ class PickPlanner:
         the fingers. Along the home branch the jaw turns only about -80..+45 deg before axis 4
         meets its limit or the elbow changes branch: the quarter turns keep every box inside it."""
         top_z_m = grasp.top_z_m
-        arm = self.world.arm
+        arm = self.cell.arm
         q_ref = self.pick_ready_q()
         T_ready_above = self._T_ready.copy()
         T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M)
@@ -76,7 +77,7 @@ class PickPlanner:
             return None, None, None
         yaw_ready = float(np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
         turns = [0.0, np.pi]
-        if grasp.length_m + JAW_MARGIN_M <= 2 * self.world.gripper.travel_m:
+        if grasp.length_m + JAW_MARGIN_M <= 2 * self.cell.gripper_travel_m:
             turns += [np.pi / 2, -np.pi / 2]
         options, candidates = [], []
         for turn in turns:
@@ -106,7 +107,7 @@ class PickPlanner:
         Without ``continuation`` (the fallback when no direction works along the home branch),
         the turned pose is solved straight from the home branch above the object; the carry then
         stays on whatever branch that reaches (it turns about axis 1, see carry_goal)."""
-        arm = self.world.arm
+        arm = self.cell.arm
         q = np.asarray(q_ready, dtype=float)
         if continuation:
             for yaw in np.linspace(0.0, dyaw, 1 + max(1, int(np.ceil(abs(dyaw) / YAW_STEP_RAD))))[1:]:
@@ -125,7 +126,7 @@ class PickPlanner:
         rec.ik_iterations += int(ik_g.iterations)
         if not ik_g.success or np.max(np.abs(ik_g.q - ik_a.q)) > MAX_JOINT_JUMP_RAD:
             return
-        if self.world.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
+        if self.cell.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
             return
         width = grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m
         options.append((float(np.max(np.abs(ik_a.q - q_ref))), Tg, Ta, ik_a, width))
@@ -140,12 +141,12 @@ class PickPlanner:
         path, as fast as the axis limits allow (axis 1's turn sets it)."""
         from app.sim.trajectory import waypoint_path
 
-        arm = self.world.arm
+        arm = self.cell.arm
         q0, q1 = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
         for s in np.linspace(0.0, 1.0, 97):
             q = q0.copy()
             q[0] += s * (q1[0] - q0[0])
-            if not self.world.conveyor.over(self.world.chain.forward(q)[:3, 3], CARRY_BELT_MARGIN_M):
+            if not self.cell.belt.over(self.cell.chain.forward(q)[:3, 3], CARRY_BELT_MARGIN_M):
                 s_clear = float(s)
                 break
         else:
@@ -155,7 +156,7 @@ class PickPlanner:
         blend = u * u * (3.0 - 2.0 * u)
         W = q0 + blend[:, None] * (q1 - q0)
         W[:, 0] = q0[0] + S * (q1[0] - q0[0])
-        return waypoint_path(W, arm.velocity_limits, self.world.config.time_step_s, 0.0, arm.config.speed_fraction)
+        return waypoint_path(W, arm.velocity_limits, self.cell.time_step_s, 0.0, arm.config.speed_fraction)
 
     def carry_goal(self, drop_point) -> tuple[np.ndarray | None, str]:
         """Joints that put the TCP at ``drop_point`` (3,) [m], on the branch the arm is on: the
@@ -166,9 +167,9 @@ class PickPlanner:
         over the bin. Solving the drop pose from the lifted joints alone (or from the turned joints
         in one go) reached other branches (wrist turns of up to 4.6 rad: objects flung out of the
         fingers, and 1.8-2.0 s carries)."""
-        arm = self.world.arm
+        arm = self.cell.arm
         q_now = arm.target.copy()
-        frames, T_now = self.world.chain.joint_frames(q_now)
+        frames, T_now = self.cell.chain.joint_frames(q_now)
         axis_xy = frames[0][:2, 3]
         drop = np.asarray(drop_point, dtype=float)
         turn = (np.arctan2(drop[1] - axis_xy[1], drop[0] - axis_xy[0])
@@ -181,7 +182,7 @@ class PickPlanner:
         for k in (0.0, -2 * np.pi, 2 * np.pi):  # axis 1 may have to go the long way round its limits
             seed = q_now.copy()
             seed[0] += turn + k
-            if self.world.chain.lower[0] <= seed[0] <= self.world.chain.upper[0]:
+            if self.cell.chain.lower[0] <= seed[0] <= self.cell.chain.upper[0]:
                 seeds.append(seed)
         start = (T_goal[:3, :3] @ T_now[:3, :3].T) @ (T_now[:3, 3] - np.array([*axis_xy, 0.0]))
         start += np.array([*axis_xy, 0.0])  # the TCP turned with axis 1: what each seed reaches exactly
@@ -202,7 +203,9 @@ class PickPlanner:
                 if not result.success or np.max(np.abs(result.q - q)) > MAX_JOINT_JUMP_RAD:
                     break
                 q, reached = result.q, reached + 1
-            if reached >= across:  # over the bin (down to the drop point, or as low as this branch reaches)
+            # Over the bin (down to the drop point, or as low as this branch reaches), the arm clear of
+            # the scenery there (an elbow swung into the belt would be blocked by it).
+            if reached >= across and self.cell.arm_clearance(q) >= MIN_ARM_CLEARANCE_M:
                 return q, ""
-        return None, "IK: no solution over the bin on the arm's branch"
+        return None, "IK: no collision-free solution over the bin on the arm's branch"
 

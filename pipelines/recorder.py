@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from pipelines.metrics import PickRecord, episode_totals, pick_dict, write_json
+from pipelines.metrics import Attempt, PickRecord, episode_totals, pick_dict, write_json
 
 
 def output_paths(scenario, seed: int, out_dir: Path, video: bool) -> dict[str, str]:
@@ -22,8 +22,10 @@ def output_paths(scenario, seed: int, out_dir: Path, video: bool) -> dict[str, s
 
 
 class EpisodeRecorder:
-    """What happened in one episode. The controller appends pick rows (:meth:`add`) and sets
-    ``phase`` and ``overlay`` (the detections shown in the video) as it goes."""
+    """What happened in one episode. The controller reports its attempts (:meth:`attempt`) and
+    sets ``phase`` and ``overlay`` (the detections shown in the video) as it goes; the task's
+    scorer (``line``, bound with :meth:`bind`) says which object each attempt was about, and the
+    recorder keeps one row per object (:class:`~pipelines.metrics.PickRecord`)."""
 
     def __init__(self, scenario, seed: int, paths: dict[str, str], detector_kind: str, progress=None):
         self.scenario = scenario
@@ -34,6 +36,10 @@ class EpisodeRecorder:
         self.phase = "start"
         self.overlay: list = []
         self.picks: list[PickRecord] = []
+        self.attempts: list[Attempt] = []
+        self.rows: dict[int, PickRecord] = {}  # body -> its row in picks
+        self.line = None
+        self.belt_mode = ""
         self.video = None
         self.video_wall_s = 0.0
         self.wall_start = time.perf_counter()
@@ -63,23 +69,82 @@ class EpisodeRecorder:
             self.video.capture(world, self.phase, self.overlay, self.caption(world))
             self.video_wall_s += time.perf_counter() - start
 
-    def add(self, world, rec: PickRecord, announce: bool = False) -> None:
-        """Append a pick row and rewrite the metrics file; ``announce``: also report it to ``progress``."""
-        self.picks.append(rec)
-        self.write(world)
-        if announce and self.progress is not None:
-            self.progress(rec)
+    def bind(self, line) -> None:
+        self.line = line
+        self.belt_mode = line.mode
+
+    def row(self, body: int) -> PickRecord:
+        """The row of ``body``, created on first use."""
+        if body not in self.rows:
+            self.rows[body] = self.line.record(len(self.picks), body)
+            self.picks.append(self.rows[body])
+        return self.rows[body]
+
+    def attempt(self, att: Attempt) -> None:
+        """An attempt the controller finished: annotated by the scorer, folded into its object's
+        row, the metrics file rewritten."""
+        line = self.line
+        body = line.grasped if att.closed and line.grasped is not None else (
+            line.aimed if att.closed else None)
+        if att.result in ("released", "lost") and line.released is not None:
+            body = line.released
+        att.body = -1 if body is None else int(body)
+        att.true_class = "" if body is None else line.true_class(body)
+        aim_error_m = line.aim_error_m
+        line.grasped = line.aimed = line.released = None
+        line.aim_error_m = float("nan")
+        self.attempts.append(att)
+        if body is not None:
+            rec = self.row(body)
+            rec.attempts += 1
+            rec.class_name, rec.score, rec.reason = att.class_name, att.score, att.reason
+            rec.grasp_T_base_tcp, rec.grasp_width_m = att.grasp_T_base_tcp, att.grasp_width_m
+            rec.ik_iterations += att.ik_iterations
+            rec.ik_position_error_m, rec.ik_angle_error_rad = att.ik_position_error_m, att.ik_angle_error_rad
+            if rec.attempts == 1:
+                rec.start_s_sim = att.start_s_sim
+                rec.cycle_s_sim = rec.cycle_s_wall = 0.0
+            rec.cycle_s_sim += att.cycle_s_sim
+            rec.cycle_s_wall += att.cycle_s_wall
+            for k, v in att.phases_s_sim.items():
+                rec.phases_s_sim[k] = rec.phases_s_sim.get(k, 0.0) + v
+            rec.grasp_error_m = aim_error_m if att.closed else float("nan")
+            if att.result == "released":
+                rec.released_s_sim = att.released_s_sim
+                line.score_placement(rec, body)
+            else:
+                rec.outcome = {"empty": "grasp_failed", "lost": "dropped"}.get(att.result, att.result)
+        self.write(line)
+        if self.progress is not None:
+            self.progress(att)
+
+    def fell(self, body: int) -> None:
+        """An object that fell to the floor outside the bins (off the belt, or dropped)."""
+        rec = self.row(body)
+        if rec.outcome not in ("dropped",):
+            rec.outcome, rec.reason = ("dropped", rec.reason or "fell to the floor") if rec.attempts else \
+                ("knocked_off", "fell off the belt")
+
+    def missed(self, body: int, reason: str) -> None:
+        """An object the line saw leave the reachable window (or left on the belt at the end)."""
+        rec = self.row(body)
+        if rec.attempts == 0:
+            rec.outcome, rec.reason = "missed", reason
 
     def snapshot(self, world, final: bool = False) -> dict:
         wall = time.perf_counter() - self.wall_start
         sim_s = (world.steps - self.start_step) * world.config.time_step_s
-        totals = episode_totals(self.picks, self.scenario.objects.count, sim_s, wall)
+        line = self.line
+        entered = min(line.entered_view_s.values()) if line is not None and line.entered_view_s else None
+        totals = episode_totals(self.picks, self.scenario.objects.count, sim_s, wall, self.attempts, entered)
         s = self.scenario.success
         met = (totals["placed_correct_rate"] >= s.min_placed_correct_rate
                and not (totals["mean_cycle_s_sim"] > s.max_mean_cycle_s_sim)
                and totals["missed"] <= s.max_missed)
         return {
             "scenario": self.scenario.name, "seed": self.seed, "detector": self.detector_kind, "finished": final,
+            "belt_mode": self.belt_mode,
+            "belt_stops": line.belt_stops if line is not None else 0,
             **totals,
             "success": {"met": bool(met), "min_placed_correct_rate": s.min_placed_correct_rate,
                         "max_mean_cycle_s_sim": s.max_mean_cycle_s_sim, "max_missed": s.max_missed},
@@ -89,6 +154,7 @@ class EpisodeRecorder:
             "video_wall_s": self.video_wall_s,
             "renderer": world.renderer,
             "picks": [pick_dict(p) for p in self.picks],
+            "attempts": [pick_dict(a) for a in self.attempts],
             "outputs": self.paths,
         }
 

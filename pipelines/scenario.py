@@ -7,12 +7,14 @@ raise ValueError naming the key (``belt.speed_mps``), the value and the valid ch
     name, description, detector ("oracle" | "maskrcnn"), time_limit_s (simulated)
     [robot]        model, speed_fraction
     [camera]       eye_m, target_m, fovy_deg, width_px, height_px, depth_noise_m_at_1m, rgb_noise_std, renderer
-    [belt]         speed_mps, stop_at_pick_zone, pick_offset_m, centre_xy_m, top_height_m
+    [belt]         speed_mps, mode ("tracking" | "stop-and-go"), encoder_noise_m, pick_offset_m, centre_xy_m,
+                   top_height_m
     [objects]      count, classes, spacing_m, lateral_jitter_m
     [bins]         classes (one bin each, in angle order), angles_deg, radius_m, height_m
     [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
     [grasp]        approach_height_m, lift_height_m, descend_speed_mps, force_n, retries, fingertip_clearance_m
     [video]        every_steps, width_px, height_px
+    [faults]       spurious_detections_per_frame
     [success]      min_placed_correct_rate, max_mean_cycle_s_sim, max_missed
 
 See docs/episodes.md for each field's meaning and units.
@@ -42,6 +44,8 @@ from pipelines.toml_schema import build, check_in, check_range, fail, to_plain
 
 SCENARIO_DIR = REPO_ROOT / "scenarios"
 DETECTORS = ("oracle", "maskrcnn")
+BELT_MODES = ("tracking", "stop-and-go")
+TIME_LIMIT_TAIL_S = 30.0  # after the last object is fed, time for it to be picked
 CALIBRATION_MODES = ("sim", "file")
 
 
@@ -78,13 +82,16 @@ class CameraSpec:
 
 @dataclass(frozen=True)
 class BeltSpec:
-    """speed_mps: belt speed; stop_at_pick_zone: a light barrier stops the belt when an object
-    reaches the pick zone (restarted once the object is lifted); pick_offset_m: the pick zone's
-    distance downstream of the belt centre [m]; centre_xy_m: the belt's centre on the floor plan,
-    base frame [m] (it runs along +y); top_height_m: its carrying surface above the floor [m]."""
+    """speed_mps: belt speed; mode: "tracking" (the belt never stops, the arm picks from it moving)
+    or "stop-and-go" (a light barrier at the pick zone stops the belt, restarted once the object
+    is lifted); encoder_noise_m: sigma of the belt encoder's travel reading [m];
+    pick_offset_m: the pick zone's distance downstream of the belt centre [m]; centre_xy_m: the
+    belt's centre on the floor plan, base frame [m] (it runs along +y); top_height_m: its
+    carrying surface above the floor [m]."""
 
     speed_mps: float = 0.2
-    stop_at_pick_zone: bool = True
+    mode: str = "tracking"
+    encoder_noise_m: float = 0.0005
     pick_offset_m: float = 0.0
     centre_xy_m: tuple[float, float] = BeltConfig.centre_xy_m
     top_height_m: float = BeltConfig.top_height_m
@@ -93,6 +100,8 @@ class BeltSpec:
         """Ranges: BeltConfig (app.sim.config), when the cell is built; a line's belt must run."""
         if not self.speed_mps > 0:
             fail(f"{p}.speed_mps", self.speed_mps, f"a number in (0, {MAX_BELT_SPEED_MPS}] (a running belt)")
+        check_in(f"{p}.mode", self.mode, BELT_MODES)
+        check_range(f"{p}.encoder_noise_m", self.encoder_noise_m, 0.0, 0.01)
 
 
 @dataclass(frozen=True)
@@ -192,6 +201,17 @@ class VideoSpec:
 
 
 @dataclass(frozen=True)
+class FaultsSpec:
+    """spurious_detections_per_frame: mean number of false positives added to each camera frame
+    (pipelines/faults.py); 0: none."""
+
+    spurious_detections_per_frame: float = 0.0
+
+    def check(self, p: str) -> None:
+        check_range(f"{p}.spurious_detections_per_frame", self.spurious_detections_per_frame, 0.0, 5.0)
+
+
+@dataclass(frozen=True)
 class SuccessSpec:
     """The episode succeeds when the share placed in the right bin, the mean cycle time and the
     number of missed objects are within these."""
@@ -222,6 +242,7 @@ class Scenario:
     calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
     grasp: GraspSpec = field(default_factory=GraspSpec)
     video: VideoSpec = field(default_factory=VideoSpec)
+    faults: FaultsSpec = field(default_factory=FaultsSpec)
     success: SuccessSpec = field(default_factory=SuccessSpec)
 
     def check(self, p: str = "") -> None:
@@ -249,6 +270,13 @@ class Scenario:
     @property
     def bin_classes(self) -> tuple[str, ...]:
         return self.bins.classes or tuple(dict.fromkeys(self.objects.classes))
+
+    def with_objects(self, count: int) -> Scenario:
+        """A copy feeding ``count`` objects, its time limit extended to what feeding them and
+        TIME_LIMIT_TAIL_S more take (never shortened)."""
+        feed_s = (BeltConfig.length_m / 2 + count * self.objects.spacing_m) / self.belt.speed_mps
+        return self.replace(objects={"count": count}, time_limit_s=max(self.time_limit_s,
+                                                                        min(feed_s + TIME_LIMIT_TAIL_S, 36000.0)))
 
     def replace(self, **sections) -> Scenario:
         """A copy with top-level fields or whole sections replaced (``objects={"count": 2}``

@@ -7,6 +7,7 @@ import pytest
 from app.grasp import GraspPose
 from app.sim.arm import top_down_pose
 from app.sim.world import World
+from pipelines.cell_interface import CellInterface
 from pipelines.metrics import PickRecord
 from pipelines.pick_planner import CARRY_BELT_MARGIN_M, PickPlanner
 from pipelines.scenario import load_scenario
@@ -16,7 +17,7 @@ from pipelines.scenario import load_scenario
 def cell():
     scenario = load_scenario("default")
     with World(scenario.cell, rng=np.random.default_rng(0)) as world:
-        yield PickPlanner(world, scenario.grasp), world
+        yield PickPlanner(CellInterface(world, None, np.eye(4), None), scenario.grasp), world
 
 
 def box_grasp(world, yaw_rad: float, width=0.05, length=0.06, height=0.06) -> GraspPose:

@@ -73,6 +73,7 @@ class Arm:
         self.solver = ProductionSolver(chain, tolerance=1e-10, rng=rng)
         self.dof = len(self.joints)
         self.target = self.chain.check_q(config.home_q, name="ArmConfig.home_q")
+        self.target_velocity = np.zeros(self.dof)
 
     # -- state ----------------------------------------------------------------------------
     def q(self) -> np.ndarray:
@@ -99,6 +100,7 @@ class Arm:
         """Position-control targets with velocity feed-forward, force-limited."""
         c = self.config
         self.target = np.asarray(q_target, dtype=float)
+        self.target_velocity = np.asarray(qd_target, dtype=float)
         self.sim.p.setJointMotorControlArray(
             self.body, self.joints, self.sim.p.POSITION_CONTROL, targetPositions=list(self.target),
             targetVelocities=list(np.asarray(qd_target, dtype=float)), forces=list(self.effort_limits),

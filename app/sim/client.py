@@ -156,10 +156,12 @@ class BulletClient:
             raise ValueError(f"link: unknown name {link_name!r}; links are {[base, *names]}")
         return names[link_name]
 
-    def set_joint_positions(self, body: int, joint_ids, q) -> None:
-        """Teleport joints (no dynamics): for kinematic checks and initial states."""
-        for j, v in zip(joint_ids, q):
-            self.p.resetJointState(body, j, float(v), physicsClientId=self.id)
+    def set_joint_positions(self, body: int, joint_ids, q, qd=None) -> None:
+        """Teleport joints (no dynamics): for kinematic checks and initial states; speeds ``qd``
+        (default zero)."""
+        speeds = [0.0] * len(q) if qd is None else qd
+        for j, v, w in zip(joint_ids, q, speeds):
+            self.p.resetJointState(body, j, float(v), float(w), physicsClientId=self.id)
 
     def link_pose(self, body: int, link: int) -> np.ndarray:
         """World pose (4, 4) of a link's URDF frame (not its centre of mass)."""

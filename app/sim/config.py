@@ -236,6 +236,11 @@ class ArmConfig:
     finished (joint error [rad] and speed [rad/s]) and how many steps it may wait for that.
     home_q: the configuration the arm starts in [rad], one angle per axis; None: the robot's
     own (RobotProfile.home_q). CellConfig checks the count against the chosen robot.
+    acceleration_time_s / jerk_time_s: the time-optimal (Ruckig) moves' limits, as the time an
+    axis takes from rest to its speed limit at its acceleration limit, and the time it takes to
+    build that acceleration at its jerk limit. Datasheets of arms this size give no
+    accelerations; 0.25 s and 0.08 s are what large industrial arms show (an axis at full speed
+    within a quarter second).
     """
 
     speed_fraction: float = 1.0
@@ -248,12 +253,15 @@ class ArmConfig:
     waypoint_spacing_rad: float = math.radians(2.0)
     max_waypoint_jump_rad: float = 0.25
     home_q: tuple[float, ...] | None = None
+    acceleration_time_s: float = 0.25
+    jerk_time_s: float = 0.08
 
     def __post_init__(self):
         c = "ArmConfig"
         _range(c, "speed_fraction", self.speed_fraction, 0.0, 1.0, lo_open=True)
         for name in ("position_gain", "velocity_gain", "settle_tolerance_rad", "settle_speed_rad_s",
-                     "waypoint_spacing_m", "waypoint_spacing_rad", "max_waypoint_jump_rad"):
+                     "waypoint_spacing_m", "waypoint_spacing_rad", "max_waypoint_jump_rad", "acceleration_time_s",
+                     "jerk_time_s"):
             _positive(c, name, getattr(self, name))
         _check(c, "max_settle_steps", self.max_settle_steps,
                isinstance(self.max_settle_steps, int) and self.max_settle_steps >= 0, "an integer >= 0")

@@ -84,6 +84,15 @@ class Gripper:
         p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[opening_m] * 2,
                                     forces=[self.config.force_n] * 2, physicsClientId=self.sim.id)
 
+    def command_opening(self, opening_m: float) -> None:
+        """Send the fingers towards ``opening_m`` [m] and return at once (they move while the
+        world steps)."""
+        p = self.sim.p
+        target = float(np.clip(opening_m, 0.0, self.travel_m))
+        p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[target] * 2,
+                                    targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
+                                    physicsClientId=self.sim.id)
+
     def open(self, opening_m: float | None = None) -> GripResult:
         """Open to ``opening_m`` (default full travel); waits at most ``max_steps``.
 

@@ -188,8 +188,8 @@ class World:
     def arm_clearance(self, q) -> float:
         """Smallest distance [m] between the arm's links from link2 on (link1 turns in place on
         the pedestal) and the static scenery at ``q``, found by placing the arm there
-        kinematically and restoring it (call while at rest); negative means penetration."""
-        saved = self.arm.q()
+        kinematically and restoring it, speeds included; negative means penetration."""
+        saved, speeds = self.arm.q(), self.arm.qd()
         self.sim.set_joint_positions(self.robot, self.arm.joints, q)
         nearest = np.inf
         moving = set(range(self.arm.joints[1], self.sim.p.getNumJoints(self.robot, physicsClientId=self.sim.id)))
@@ -197,6 +197,6 @@ class World:
             for c in self.sim.p.getClosestPoints(self.robot, body, distance=1.0, physicsClientId=self.sim.id):
                 if c[3] in moving:
                     nearest = min(nearest, float(c[8]))
-        self.sim.set_joint_positions(self.robot, self.arm.joints, saved)
-        self.arm.command(self.arm.target, np.zeros(len(self.arm.joints)))
+        self.sim.set_joint_positions(self.robot, self.arm.joints, saved, speeds)
+        self.arm.command(self.arm.target, self.arm.target_velocity)
         return nearest

@@ -20,7 +20,9 @@ def register(sub) -> None:
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
                    help="record the MP4 (default: on)")
     p.add_argument("--detector", choices=("maskrcnn", "oracle"), help="override the scenario's detector")
-    p.add_argument("--objects", type=int, help="override the scenario's object count")
+    p.add_argument("--objects", type=int, help="override the scenario's object count (the time limit grows to "
+                   "feed them all)")
+    p.add_argument("--belt-mode", choices=("tracking", "stop-and-go"), help="override the scenario's belt.mode")
     p.add_argument("--calibration", metavar="FILE", help="read this calibration file instead of calibrating")
     p.add_argument("--workers", type=int, default=1, help="parallel processes, one episode each (default 1); "
                    "with --ray alone: the most CPUs of the local Ray instance")
@@ -40,7 +42,11 @@ def run(args) -> int:
         raise ValueError(f"--episodes: got {args.episodes}; expected an integer >= 1")
     scenario = load_scenario(args.scenario)
     if args.objects is not None:
-        scenario = scenario.replace(objects={"count": args.objects})
+        if args.objects < 1:
+            raise ValueError(f"--objects: got {args.objects}; expected an integer >= 1")
+        scenario = scenario.with_objects(args.objects)
+    if args.belt_mode is not None:
+        scenario = scenario.replace(belt={"mode": args.belt_mode})
     if args.ray is not None:
         check_ray_address(args.ray)  # before the progress bar: a bad address is one clear line
     seeds = list(range(args.seed, args.seed + args.episodes))
@@ -63,6 +69,7 @@ def run(args) -> int:
     s = summary
     print(f"{s['scenario']}: {s['episodes']} episode(s), {s['objects']} objects, placed in the right bin "
           f"{s['placed_correct']} ({100 * (s['placed_correct_rate'] or 0):.1f} %), outcomes {s['outcomes']}")
+    print(f"belt mode {s['belt_mode']}: missed {s['missed']}, false attempts {s['false_attempts']}")
     print(f"mean cycle {s['mean_cycle_s_sim']} s simulated, {s['picks_per_hour_sim']} picks/h simulated, "
           f"wall {s['wall_s']:.1f} s ({s['wall_s_per_pick']:.2f} s per pick), success criterion "
           f"{'met' if s['success'] else 'NOT met'}")

@@ -1,0 +1,328 @@
+"""Conveyor tracking: picks from a belt that never stops.
+
+Each cycle, from wherever the arm is (at a bin after a release, or waiting at home):
+
+1. **Observe** when the arm is out of the camera's view: a frame into the tracks.
+2. **Choose** the open track that leaves the reachable window first among those the arm can
+   still catch there: its grasp is planned at the predicted intercept (the jaw directions and
+   the home branch of pipelines/pick_planner.py).
+3. **Intercept** (pipelines/belt_sync.py): a time-optimal, jerk-limited Ruckig move to the pose
+   ``approach_height_m`` above the moving object, arriving at the belt's velocity.
+4. **Follow**: the TCP descends in the belt's frame, dwells while the fingers close, lifts
+   ``approach_height_m``, all moving with the belt; the grasp is checked by the finger opening.
+5. **Keep up**: with the object up, if another object would leave the reachable window before
+   the arm is back for it, the belt stops (and runs again after the next lift); a cell that
+   keeps up with its arrivals never stops it.
+6. **Carry**: a Ruckig move from the moving lift to rest over the bin of the detected class
+   (kept high while over the belt, else through a stop and the carry path of the stop-and-go
+   cycle); release; no return home while there is a next object to intercept.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
+from app.sim.online_trajectory import MotionPlanningError, axis_limits, state_to_state
+from app.sim.trajectory import JointPath
+from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
+from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
+from pipelines.pick_planner import CARRY_BELT_MARGIN_M
+
+RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (measured means)
+IDLE_STEPS = 48  # with nothing to pick, a frame every this many physics steps (0.2 s)
+DWELL_S = 0.3  # the longest the TCP follows the object at grasp height while the fingers close
+CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
+TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
+LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
+INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept, refined by the planner
+CARRY_DIP_M = 0.02  # a carry may lower the TCP this much below the lift while over the belt
+JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
+REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
+REST_ERROR_RAD = 0.005  # joint errors below this: the arm is at rest over the bin
+REST_MAX_STEPS = 120
+# The carry passes the belt's edge at this share of the mean speed the rest of it needs: a
+# faster pass lowers the object more before it is clear.
+CLEAR_SPEED_SHARE = 1.5
+
+
+class TrackingController(LineController):
+    """The tracking cycle (module docstring). Tracks start wherever the camera sees the belt
+    (TRACK_FROM_M upstream), so a fast belt's objects are known before they reach the arm."""
+
+    track_from_m = TRACK_FROM_M
+
+    def __init__(self, scenario, cell, log):
+        super().__init__(scenario, cell, log)
+        c = cell.arm.config
+        self.limits = axis_limits(cell.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
+        self.sync = BeltSync(cell.chain, cell.arm.solver, cell.belt.direction, cell.time_step_s, self.limits)
+        self.arm_in_view = False
+        self.at_home = True
+
+    # -- the loop -----------------------------------------------------------------------------
+    def act(self) -> None:
+        cell = self.cell
+        if not self.arm_in_view:
+            self.observe()
+        self.tracks.forget_passed(cell.encoder.read()[0], ZONE_AHEAD_M, cell.belt.pick_point)
+        self._hold_the_line(INTERCEPT_GUESS_S)
+        plan = self._choose()
+        if plan is None and not cell.belt_running:
+            cell.belt_start()  # nothing left to catch up with
+        if plan is None:
+            if not self.at_home:
+                self._move_rest(cell.home_q)
+                self.at_home, self.arm_in_view = True, False
+            cell.wait(IDLE_STEPS)
+            return
+        self._pick(*plan)
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The commanded joint state (what the next motion starts from)."""
+        arm = self.cell.arm
+        return arm.target.copy(), arm.target_velocity.copy()
+
+    def _move_rest(self, q_goal) -> None:
+        q, qd = self._state()
+        try:
+            path = state_to_state(q, qd, q_goal, np.zeros_like(q), self.limits, self.cell.time_step_s)
+        except MotionPlanningError:
+            self.cell.arm.move_joints(q_goal, settle=False)
+            return
+        self.cell.arm.follow(path, settle=False)
+
+    # -- choosing and planning ------------------------------------------------------------------
+    def _choose(self):
+        """(track, attempt, clock, T_belt_grasp, intercept path, arrival) for the first track the arm
+        can catch in time, most downstream first; None when there is none."""
+        cell, g = self.cell, self.scenario.grasp
+        now = cell.time_s
+        travel, speed = cell.encoder.read()
+        clock = BeltClock(now, travel, speed if cell.belt_running else 0.0)
+        belt = cell.belt
+        q0, qd0 = self._state()
+        follow_s = self._descend_s() + CLOSE_S + self._lift_s()
+        candidates = sorted(self.tracks.open_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
+        for track in candidates:
+            if track.attempts > g.retries:
+                track.state = "given_up"
+                continue
+            t_guess = now + INTERCEPT_GUESS_S
+            if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > \
+                    ZONE_AHEAD_M - LEAVE_MARGIN_M:
+                continue  # gone before a follow could end
+            att = self.new_attempt(track)
+            T_now = self.grasp_pose(track.T_base_tcp(float(clock.travel_at(t_guess))), track.grasp)
+            Tg, _, q_above = self.planner.plan_grasp(T_now, track.grasp, att)
+            if Tg is None:
+                continue
+            T_belt = self.tracks.to_belt(Tg, float(clock.travel_at(t_guess)))
+            along_now = belt.along(self.sync.pose_at(T_belt, clock, now)[:3, 3])
+            earliest = now if along_now >= -ZONE_BEHIND_M else now + (-ZONE_BEHIND_M - along_now) / max(speed, 1e-6)
+            plan = self.sync.intercept(q0, qd0, now, T_belt, clock, self._approach_height(track.grasp, Tg), q_above,
+                                       earliest, via=lambda q1, q0=q0: self._beside_belt(q0, q1))
+            if plan is None:
+                continue
+            path, t_arrive, q1 = plan
+            if not self._stays_high(path, cell.chain.forward(q1)[2, 3] - CARRY_DIP_M):
+                continue
+            end = self.sync.pose_at(T_belt, clock, t_arrive + follow_s)
+            if belt.along(end[:3, 3]) > ZONE_AHEAD_M - LEAVE_MARGIN_M:
+                continue
+            return track, att, clock, T_belt, path, t_arrive
+        return None
+
+    def _approach_height(self, grasp, Tg) -> float:
+        """The TCP's height above the grasp pose before the descend: the finger tips
+        ``approach_height_m`` above the object's top."""
+        return max(0.0, grasp.top_z_m + FINGERTIP_BEYOND_TCP_M - Tg[2, 3]) + self.scenario.grasp.approach_height_m
+
+    def _descend_s(self) -> float:
+        g = self.scenario.grasp
+        return 15.0 / 8.0 * g.approach_height_m / g.descend_speed_mps
+
+    def _lift_s(self) -> float:
+        return self._descend_s()
+
+    def _profile(self, start_m: float, end_m: float, duration_s: float) -> np.ndarray:
+        n = max(1, int(round(duration_s / self.cell.time_step_s)))
+        return start_m + (end_m - start_m) * smoothstep5(np.arange(1, n + 1) / n)
+
+    # -- one pick -------------------------------------------------------------------------------
+    def _pick(self, track, att, clock, T_belt, approach, t_arrive) -> None:
+        cell, g = self.cell, self.scenario.grasp
+        start_wall = time.perf_counter()
+        phases: dict[str, float] = {}
+        track.attempts += 1
+        att.grasp_width_m = float(track.grasp.width_m)
+        h = self._approach_height(track.grasp, self.sync.pose_at(T_belt, clock, t_arrive))
+        t = cell.time_s
+        self.log.phase = "intercept"
+        cell.gripper_preset(min(cell.gripper_travel_m, self._jaw_opening(track.grasp)))
+        cell.arm.follow(approach, settle=False)
+        self.at_home, self.arm_in_view = False, True
+        phases["intercept"], t = cell.time_s - t, cell.time_s
+        descend = self.sync.follow(T_belt, clock, cell.time_s, self._profile(h, 0.0, self._descend_s()),
+                                   cell.arm.target)
+        dwell = None if descend is None else self.sync.follow(
+            T_belt, clock, cell.time_s + descend.duration_s, np.zeros(int(round(DWELL_S / cell.time_step_s))),
+            descend.positions[-1])
+        if dwell is None:
+            att.reason = "follow: no IK along the belt for the descend"
+            self._abandon(att, start_wall, phases)
+            return
+        att.grasp_T_base_tcp = self.sync.pose_at(T_belt, clock, cell.time_s + descend.duration_s).tolist()
+        self.log.phase = "descend"
+        cell.servo(descend)
+        cell.wait(descend.steps)
+        phases["descend"], t = cell.time_s - t, cell.time_s
+        self.log.phase = "close"
+        cell.servo(dwell)
+        cell.gripper_close(g.force_n)
+        att.closed = True
+        phases["close"], t = cell.time_s - t, cell.time_s
+        self.log.phase = "lift"
+        lift = self.sync.follow(T_belt, clock, cell.time_s, self._profile(0.0, h, self._lift_s()), cell.arm.target)
+        if lift is None:
+            att.reason = "follow: no IK along the belt for the lift"
+            self._abandon(att, start_wall, phases)
+            return
+        cell.servo(lift)
+        cell.wait(lift.steps)
+        phases["lift"], t = cell.time_s - t, cell.time_s
+        if not self.holding():
+            att.result, att.reason = "empty", "grasp check: the fingers closed on nothing"
+            track.state = "given_up" if track.attempts > g.retries else "open"
+            self._abandon(att, start_wall, phases, release=False)
+            return
+        track.state = "done"
+        self.tracks.close_duplicates(track)
+        self.released_grasp = track.grasp
+        self._hold_the_line(RETURN_S)
+        self._carry(att, phases)
+        self.finish(att, start_wall, phases)
+
+    def _hold_the_line(self, lead_s: float) -> None:
+        """Decide the belt, between follows: stop it when an open track would leave the reachable
+        window before the arm, ``lead_s`` from now, could have picked it (the cell cannot keep up
+        with the arrivals), run it otherwise."""
+        cell = self.cell
+        travel, _ = cell.encoder.read()
+        speed = cell.belt.speed_mps  # as if it ran: a stopped belt restarts only when that is safe
+        back = cell.time_s + lead_s + self._descend_s() + CLOSE_S + self._lift_s()
+        limit = ZONE_AHEAD_M - LEAVE_MARGIN_M
+        endangered = any(cell.belt.along(t.T_base_tcp(travel)[:3, 3]) + speed * (back - cell.time_s) > limit
+                         for t in self.tracks.open_tracks())
+        if endangered and cell.belt_running:
+            cell.belt_stop()
+        elif not endangered and not cell.belt_running:
+            cell.belt_start()
+
+    def _abandon(self, att, start_wall, phases, release: bool = True) -> None:
+        """End an attempt with the arm moving on (no return home: the next plan starts from here)."""
+        if release:
+            self.cell.gripper_open()
+        self.finish(att, start_wall, phases)
+
+    def _carry(self, att, phases) -> None:
+        cell = self.cell
+        t = cell.time_s
+        self.log.phase = f"carry to bin {att.class_name}"
+        q_drop, reason = self.planner.carry_goal(self.drop_point(att.class_name))
+        if q_drop is None:
+            att.result, att.reason = "lost", f"carry: {reason}"
+            cell.gripper_open()
+            return
+        q, qd = self._state()
+        try:
+            path = self._carry_path(q, qd, q_drop)
+        except MotionPlanningError:
+            path = None
+        if path is None:  # stop, then the stop-and-go cycle's carry (axis 1 first, then down)
+            q_stop = q + 0.5 * qd * cell.arm.config.acceleration_time_s  # about where a full stop ends
+            try:
+                cell.arm.follow(state_to_state(q, qd, q_stop, np.zeros_like(q), self.limits, cell.time_step_s),
+                                settle=False)
+            except MotionPlanningError:
+                cell.arm.settle()
+            path = self.planner.carry_path(cell.arm.target, q_drop)
+        cell.arm.follow(path, settle=False)
+        self._come_to_rest()
+        phases["carry"], t = cell.time_s - t, cell.time_s
+        self.log.phase = "release"
+        att.result = "released" if self.holding() else "lost"
+        cell.gripper_open(min(cell.gripper_travel_m, self._jaw_opening(self.released_grasp)))
+        att.released_s_sim = cell.time_s
+        phases["release"] = cell.time_s - t
+        self.arm_in_view = False
+
+    def _beside_belt(self, q_from, q_to):
+        """A waypoint for moves onto the belt from off it: ``q_to`` with axis 1 turned back towards
+        ``q_from`` until the TCP is CARRY_BELT_MARGIN_M off the belt, at ``q_to``'s height, passed
+        at the speed the rest needs; None when ``q_from`` already has the TCP over the belt."""
+        q_clear = self._off_belt(q_to, q_from[0] - q_to[0])
+        if q_clear is None or self.cell.belt.over(self.cell.chain.forward(q_from)[:3, 3], CARRY_BELT_MARGIN_M):
+            return None
+        try:
+            rest = state_to_state(q_clear, np.zeros_like(q_to), q_to, np.zeros_like(q_to), self.limits,
+                                  self.cell.time_step_s)
+        except MotionPlanningError:
+            return None
+        return q_clear, self._pass_speed(q_clear, q_to, rest.duration_s)
+
+    def _off_belt(self, q, turn: float):
+        """``q`` with axis 1 turned by the smallest part of ``turn`` that takes the TCP off the belt."""
+        for s in np.linspace(0.0, 1.0, 97):
+            trial = np.array(q, dtype=float)
+            trial[0] += s * turn
+            if not self.cell.belt.over(self.cell.chain.forward(trial)[:3, 3], CARRY_BELT_MARGIN_M):
+                return trial
+        return None
+
+    def _pass_speed(self, q_a, q_b, duration_s: float) -> np.ndarray:
+        return np.clip(CLEAR_SPEED_SHARE * (q_b - q_a) / max(duration_s, self.cell.time_step_s),
+                       -0.9 * self.limits[0], 0.9 * self.limits[0])
+
+    def _carry_path(self, q, qd, q_drop):
+        """From the moving lift (q, qd) to rest at ``q_drop`` in two Ruckig moves: axis 1 turns the
+        held object off the belt at its lifted height (to ``q_clear``, arriving at the speed the
+        rest of the carry needs), then every axis goes on to the drop. None when a move would
+        lower the object over the belt by more than CARRY_DIP_M."""
+        chain, dt = self.cell.chain, self.cell.time_step_s
+        q_clear = self._off_belt(q, q_drop[0] - q[0])
+        if q_clear is None:
+            return None
+        rest = state_to_state(q_clear, np.zeros_like(q), q_drop, np.zeros_like(q), self.limits, dt)
+        qd_clear = self._pass_speed(q_clear, q_drop, rest.duration_s)
+        first = state_to_state(q, qd, q_clear, qd_clear, self.limits, dt)
+        second = state_to_state(q_clear, qd_clear, q_drop, np.zeros_like(q), self.limits, dt)
+        min_z = chain.forward(q)[2, 3] - CARRY_DIP_M
+        if not (self._stays_high(first, min_z) and self._stays_high(second, min_z)):
+            return None
+        return JointPath(np.vstack([first.positions, second.positions]),
+                         np.vstack([first.velocities, second.velocities]), dt)
+
+    @staticmethod
+    def _jaw_opening(grasp) -> float:
+        """Each finger's opening [m] that clears an object: half its larger side, plus margin."""
+        return 0.5 * max(grasp.width_m, grasp.length_m) + JAW_CLEARANCE_M
+
+    def _come_to_rest(self) -> None:
+        """Hold the last target until the measured joints have caught up with it (a release from
+        a moving arm throws the object), at most REST_MAX_STEPS."""
+        arm = self.cell.arm
+        for _ in range(REST_MAX_STEPS):
+            if np.max(np.abs(arm.qd())) < REST_SPEED_RAD_S and np.max(np.abs(arm.q() - arm.target)) < REST_ERROR_RAD:
+                return
+            self.cell.wait(1)
+
+    def _stays_high(self, path, min_z_m: float) -> bool:
+        """Whether the TCP stays above ``min_z_m`` wherever the path takes it over the belt."""
+        for q in path.positions[::4]:
+            p = self.cell.chain.forward(q)[:3, 3]
+            if self.cell.belt.over(p, CARRY_BELT_MARGIN_M) and p[2] < min_z_m:
+                return False
+        return True

@@ -1,0 +1,122 @@
+"""Objects on the belt as the controller knows them: tracks in the belt's frame (pure numpy).
+
+A detection's grasp pose, seen at encoder reading ``travel_m``, moves with the belt: in the belt
+frame (the base frame shifted back by the belt's travel along its direction) it stays put. A
+track is one object in that frame: its latest grasp pose, the class votes of its detections and
+how often it was seen. Detections are associated with tracks by distance in the belt frame;
+what the controller gave up on stays remembered by position, so seeing it again does not start
+a new track.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+ASSOCIATION_M = 0.05  # a detection within this of a track (belt frame, floor plan) is that track
+DUPLICATE_M = 0.10  # an open track this close to one just picked was the same object, seen elsewhere
+MAX_UNSEEN = 2  # frames in a row that should have shown a track and did not: the object is gone
+
+
+@dataclass
+class Track:
+    """One object on the belt. ``T_belt_tcp``: the latest perceived grasp pose (4, 4) in the belt
+    frame; ``grasp``: the latest :class:`~app.grasp.GraspPose` (base frame, at its frame's time);
+    ``seen_travel_m``: the encoder reading of that frame; ``state``: "open", "given_up" or "done"."""
+
+    id: int
+    T_belt_tcp: np.ndarray
+    grasp: object
+    seen_travel_m: float
+    votes: Counter = field(default_factory=Counter)
+    scores: list = field(default_factory=list)
+    detections: int = 0
+    attempts: int = 0
+    unseen: int = 0  # frames in a row that should have shown it and did not
+    state: str = "open"
+
+    @property
+    def class_name(self) -> str:
+        """The most voted class (ties: the first seen)."""
+        return self.votes.most_common(1)[0][0] if self.votes else ""
+
+    @property
+    def score(self) -> float:
+        return float(np.mean(self.scores)) if self.scores else float("nan")
+
+    def T_base_tcp(self, travel_m: float) -> np.ndarray:
+        """The grasp pose in the base frame when the belt has travelled ``travel_m``."""
+        T = self.T_belt_tcp.copy()
+        T[:3, 3] += travel_m * self._direction
+        return T
+
+    _direction: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]), repr=False)
+
+
+class TrackBook:
+    """Tracks of one belt (``direction`` (3,), unit), updated from perceived objects."""
+
+    def __init__(self, direction):
+        self.direction = np.asarray(direction, dtype=float)
+        self.tracks: list[Track] = []
+
+    def to_belt(self, T_base_tcp: np.ndarray, travel_m: float) -> np.ndarray:
+        T = np.asarray(T_base_tcp, dtype=float).copy()
+        T[:3, 3] -= travel_m * self.direction
+        return T
+
+    def nearest(self, T_belt_tcp: np.ndarray) -> Track | None:
+        best, best_d = None, ASSOCIATION_M
+        for t in self.tracks:
+            d = float(np.linalg.norm(t.T_belt_tcp[:2, 3] - T_belt_tcp[:2, 3]))
+            if d < best_d:
+                best, best_d = t, d
+        return best
+
+    def update(self, perceived, travel_m: float, in_view=None) -> list[Track]:
+        """Associate perceived objects (each with ``grasp``, ``class_name``, ``score``) seen at
+        encoder reading ``travel_m``; returns the tracks they updated or started. ``in_view``
+        (T_base_tcp -> bool): whether the frame should have shown a track; an open track it
+        should have shown MAX_UNSEEN frames in a row and did not is closed as "lost"."""
+        touched = []
+        for obj in perceived:
+            T_belt = self.to_belt(obj.grasp.T_base_tcp, travel_m)
+            track = self.nearest(T_belt)
+            if track is None:
+                track = Track(len(self.tracks), T_belt, obj.grasp, travel_m, _direction=self.direction)
+                self.tracks.append(track)
+            elif track.state != "open":
+                continue  # given up or done: remembered, not refreshed
+            else:
+                track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
+            track.votes[obj.class_name] += 1
+            track.scores.append(float(obj.score))
+            track.detections += 1
+            track.unseen = 0
+            touched.append(track)
+        if in_view is not None:
+            for track in self.open_tracks():
+                if track not in touched and in_view(track.T_base_tcp(travel_m)):
+                    track.unseen += 1
+                    if track.unseen >= MAX_UNSEEN:
+                        track.state = "lost"
+        return touched
+
+    def close_duplicates(self, picked: Track) -> None:
+        """Open tracks within DUPLICATE_M of a track just picked were that object: closed."""
+        for t in self.open_tracks():
+            if t is not picked and np.linalg.norm(t.T_belt_tcp[:2, 3] - picked.T_belt_tcp[:2, 3]) < DUPLICATE_M:
+                t.state = "done"
+
+    def open_tracks(self) -> list[Track]:
+        return [t for t in self.tracks if t.state == "open"]
+
+    def forget_passed(self, travel_m: float, beyond_along_m: float, pick_point) -> None:
+        """Tracks now further than ``beyond_along_m`` downstream of ``pick_point`` are out of reach:
+        closed (they are the task's misses; the controller only stops considering them)."""
+        for t in self.tracks:
+            if t.state == "open" and float((t.T_base_tcp(travel_m)[:3, 3] - pick_point) @ self.direction) > \
+                    beyond_along_m:
+                t.state = "passed"

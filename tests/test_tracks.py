@@ -1,0 +1,76 @@
+"""Tracks in the belt frame: association across frames by belt travel, memory of what was given
+up, objects that stop being seen, duplicates of a picked object."""
+
+from collections import namedtuple
+
+import numpy as np
+
+from app.grasp import GraspPose
+from pipelines.tracks import ASSOCIATION_M, MAX_UNSEEN, TrackBook
+
+Seen = namedtuple("Seen", "grasp class_name score")
+DIRECTION = np.array([0.0, 1.0, 0.0])
+
+
+def seen(x, y, cls="box", score=0.9) -> Seen:
+    T = np.eye(4)
+    T[:3, 3] = [x, y, 0.85]
+    return Seen(GraspPose(T, T[:3, 3].copy(), 0.86, 0.05, 0.06, 300), cls, score)
+
+
+def test_the_same_object_seen_after_belt_travel_is_one_track():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, -0.3)], travel_m=2.0)
+    book.update([seen(1.0, -0.3 + 0.45 + 0.004, cls="cylinder")], travel_m=2.45)  # moved with the belt
+    assert len(book.tracks) == 1
+    track = book.tracks[0]
+    assert track.detections == 2 and dict(track.votes) == {"box": 1, "cylinder": 1}
+    np.testing.assert_allclose(track.T_base_tcp(3.0)[:3, 3], [1.0, -0.3 + 1.004, 0.85], atol=1e-12)
+
+
+def test_a_detection_beyond_the_gate_starts_a_new_track():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0)], travel_m=0.0)
+    book.update([seen(1.0, 0.0 + 0.2 + 1.5 * ASSOCIATION_M)], travel_m=0.2)
+    assert len(book.tracks) == 2
+
+
+def test_a_given_up_track_is_remembered_not_restarted():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0)], travel_m=0.0)
+    book.tracks[0].state = "given_up"
+    touched = book.update([seen(1.0, 0.1)], travel_m=0.1)
+    assert touched == [] and len(book.tracks) == 1 and book.open_tracks() == []
+
+
+def test_a_track_the_camera_should_see_but_does_not_is_lost():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0)], travel_m=0.0)
+    for k in range(MAX_UNSEEN):
+        assert book.open_tracks(), k
+        book.update([], travel_m=0.01 * (k + 1), in_view=lambda T: True)
+    assert book.open_tracks() == [] and book.tracks[0].state == "lost"
+    book2 = TrackBook(DIRECTION)
+    book2.update([seen(1.0, 0.0)], travel_m=0.0)
+    for k in range(3 * MAX_UNSEEN):  # out of view: never counted as unseen
+        book2.update([], travel_m=0.01 * (k + 1), in_view=lambda T: False)
+    assert len(book2.open_tracks()) == 1
+
+
+def test_duplicates_of_a_picked_track_close_with_it():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0), seen(1.0, 0.07), seen(1.0, 0.4)], travel_m=0.0)
+    assert len(book.tracks) == 3
+    book.tracks[0].state = "done"
+    book.close_duplicates(book.tracks[0])
+    assert [t.state for t in book.tracks] == ["done", "done", "open"]
+
+
+def test_tracks_past_the_window_are_closed():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.2)], travel_m=0.0)
+    pick = np.array([1.0, 0.0, 0.8])
+    book.forget_passed(travel_m=0.3, beyond_along_m=0.51, pick_point=pick)  # now 0.5 downstream
+    assert book.tracks[0].state == "open"
+    book.forget_passed(travel_m=0.32, beyond_along_m=0.51, pick_point=pick)
+    assert book.tracks[0].state == "passed"
