@@ -93,6 +93,9 @@ class BeltLine(World):
         self.belt_stops = 0
         self.passed: list[int] = []  # objects that went past the reachable window, in order
         self.fell: list[int] = []  # objects that fell to the floor outside the bins, in order
+        self._on_floor: set[int] = set()
+        self.serials: dict[int, int] = {}
+        self.serials_seen: list[int] = []
         self.spawned: list = []
         self.entered_view_s: dict[int, float] = {}  # body -> when it first came into the camera's view
         self.grasped: int | None = None  # the body between the fingers at the last close (scorer)
@@ -177,7 +180,14 @@ class BeltLine(World):
 
     def spawn(self, *args, **kwargs):
         with self.truth():
-            return super().spawn(*args, **kwargs)
+            obj = super().spawn(*args, **kwargs)
+        self.serials[obj.body] = len(self.serials_seen)  # ids of removed bodies are reused
+        self.serials_seen.append(obj.body)
+        return obj
+
+    def serial(self, body: int) -> int:
+        """The spawn order of the object that has id ``body`` now (ids of removed bodies recur)."""
+        return self.serials.get(body, -1 - body)
 
     def remove(self, body: int) -> None:
         with self.truth():
@@ -217,10 +227,11 @@ class BeltLine(World):
         blocked = False
         for body in sorted(self.objects):
             along, up = self.along(body)
-            if self.object_pose(body)[2, 3] < FLOOR_BAND_M:  # fell off the belt (or out of a bin's way)
-                if not any(b.contains(self.object_pose(body)[:3, 3]) for b in self.bins.values()):
+            if self.object_pose(body)[2, 3] < FLOOR_BAND_M:  # in a bin, or on the floor
+                if body not in self._on_floor and not any(b.contains(self.object_pose(body)[:3, 3])
+                                                          for b in self.bins.values()):
+                    self._on_floor.add(body)  # kept (a removed body's id would be reused)
                     self.fell.append(body)
-                    self.remove(body)
                 continue
             if not self._resting(up):
                 continue

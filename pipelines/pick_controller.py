@@ -37,8 +37,11 @@ BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
 BARRIER_MUTE_M = 0.15  # belt travel the barrier ignores after a restart past an object given up on
+REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
+REST_ERROR_RAD = 0.005  # joint errors below this: the arm is at rest over the bin
+REST_MAX_STEPS = 120
 DROP_GRID = 3  # release points per bin: a DROP_GRID x DROP_GRID grid over its floor
-DROP_PITCH_M = 0.10  # their spacing [m] (inside a 0.46 m bin, a rolling object stays clear of the walls)
+DROP_PITCH_M = 0.08  # their spacing [m] (inside a 0.46 m bin, a bouncing object stays clear of the walls)
 DROP_LOWER_M = 0.0  # release this far below the bin's drop point
 
 
@@ -108,6 +111,15 @@ class LineController:
         """The finger opening after a close: fully closed means nothing is between them."""
         return self.cell.finger_opening_m() >= CLOSED_EMPTY_M
 
+    def _come_to_rest(self) -> None:
+        """Hold the last target until the measured joints have caught up with it (a release from
+        a moving arm throws the object), at most REST_MAX_STEPS."""
+        arm = self.cell.arm
+        for _ in range(REST_MAX_STEPS):
+            if np.max(np.abs(arm.qd())) < REST_SPEED_RAD_S and np.max(np.abs(arm.q() - arm.target)) < REST_ERROR_RAD:
+                return
+            self.cell.wait(1)
+
     def drop_point(self, class_name: str) -> np.ndarray:
         """Where to release an object of the detected class (a class without a bin: the first bin):
         over the next cell of a DROP_GRID x DROP_GRID grid on the bin's floor, so that the objects
@@ -136,9 +148,7 @@ class StopAndGoController(LineController):
         if not candidates:
             self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)
             return
-        self._cycle(candidates[0])
-        if not self.cell.belt_running:
-            self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)
+        self._cycle(candidates[0])  # a belt stopped again meanwhile holds the next object: the next act's
 
     def _cycle(self, track) -> None:
         g = self.scenario.grasp
@@ -226,6 +236,7 @@ class StopAndGoController(LineController):
         t = cell.time_s
         q_drop, reason = self.planner.carry_goal(self.drop_point(att.class_name))
         move = arm.follow(self.planner.carry_path(arm.target, q_drop), settle=False) if q_drop is not None else None
+        self._come_to_rest()
         t = mark("carry", t)
         self.log.phase = "release"
         att.result = "released" if self.holding() else "lost"

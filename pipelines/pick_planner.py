@@ -205,7 +205,7 @@ class PickPlanner:
                 q, reached = result.q, reached + 1
             # Over the bin (down to the drop point, or as low as this branch reaches), the arm clear of
             # the scenery there (an elbow swung into the belt would be blocked by it).
-            if reached >= across and self.cell.arm_clearance(q) >= MIN_ARM_CLEARANCE_M:
+            if reached >= across and self.cell.arm_clearance(q) >= 0.0:
                 return q, ""
         return None, "IK: no collision-free solution over the bin on the arm's branch"
 

@@ -37,7 +37,7 @@ class EpisodeRecorder:
         self.overlay: list = []
         self.picks: list[PickRecord] = []
         self.attempts: list[Attempt] = []
-        self.rows: dict[int, PickRecord] = {}  # body -> its row in picks
+        self.rows: dict[int, PickRecord] = {}  # the object's spawn serial -> its row in picks
         self.line = None
         self.belt_mode = ""
         self.video = None
@@ -74,19 +74,22 @@ class EpisodeRecorder:
         self.belt_mode = line.mode
 
     def row(self, body: int) -> PickRecord:
-        """The row of ``body``, created on first use."""
-        if body not in self.rows:
-            self.rows[body] = self.line.record(len(self.picks), body)
-            self.picks.append(self.rows[body])
-        return self.rows[body]
+        """The row of the object that is ``body`` now, created on first use."""
+        key = self.line.serial(body)
+        if key not in self.rows:
+            self.rows[key] = self.line.record(len(self.picks), body)
+            self.picks.append(self.rows[key])
+        return self.rows[key]
 
     def attempt(self, att: Attempt) -> None:
         """An attempt the controller finished: annotated by the scorer, folded into its object's
         row, the metrics file rewritten."""
         line = self.line
+        # The object between the fingers when they closed, else the one they closed nearest to; the
+        # one between them at the release only when the close found none (it was picked up late).
         body = line.grasped if att.closed and line.grasped is not None else (
             line.aimed if att.closed else None)
-        if att.result in ("released", "lost") and line.released is not None:
+        if body is None and att.result in ("released", "lost"):
             body = line.released
         att.body = -1 if body is None else int(body)
         att.true_class = "" if body is None else line.true_class(body)

@@ -31,18 +31,16 @@ from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
 from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
 from pipelines.pick_planner import CARRY_BELT_MARGIN_M
 
-RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (measured means)
+RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (first guess)
+LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
 IDLE_STEPS = 48  # with nothing to pick, a frame every this many physics steps (0.2 s)
 DWELL_S = 0.3  # the longest the TCP follows the object at grasp height while the fingers close
 CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
 LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
-INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept, refined by the planner
+INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept (the planner refines it; the mean learns it)
 CARRY_DIP_M = 0.02  # a carry may lower the TCP this much below the lift while over the belt
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
-REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
-REST_ERROR_RAD = 0.005  # joint errors below this: the arm is at rest over the bin
-REST_MAX_STEPS = 120
 # The carry passes the belt's edge at this share of the mean speed the rest of it needs: a
 # faster pass lowers the object more before it is clear.
 CLEAR_SPEED_SHARE = 1.5
@@ -61,6 +59,8 @@ class TrackingController(LineController):
         self.sync = BeltSync(cell.chain, cell.arm.solver, cell.belt.direction, cell.time_step_s, self.limits)
         self.arm_in_view = False
         self.at_home = True
+        self.intercept_s = INTERCEPT_GUESS_S  # running means of this cell's own motions [s]
+        self.return_s = RETURN_S
 
     # -- the loop -----------------------------------------------------------------------------
     def act(self) -> None:
@@ -68,7 +68,7 @@ class TrackingController(LineController):
         if not self.arm_in_view:
             self.observe()
         self.tracks.forget_passed(cell.encoder.read()[0], ZONE_AHEAD_M, cell.belt.pick_point)
-        self._hold_the_line(INTERCEPT_GUESS_S)
+        self._hold_the_line(self.intercept_s)
         plan = self._choose()
         if plan is None and not cell.belt_running:
             cell.belt_start()  # nothing left to catch up with
@@ -109,6 +109,8 @@ class TrackingController(LineController):
         for track in candidates:
             if track.attempts > g.retries:
                 track.state = "given_up"
+                continue
+            if track.detections < track.retry_after:
                 continue
             t_guess = now + INTERCEPT_GUESS_S
             if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > \
@@ -196,14 +198,23 @@ class TrackingController(LineController):
         if not self.holding():
             att.result, att.reason = "empty", "grasp check: the fingers closed on nothing"
             track.state = "given_up" if track.attempts > g.retries else "open"
+            track.retry_after = track.detections + 1  # not where it was seen: wait for a new sighting
             self._abandon(att, start_wall, phases, release=False)
             return
         track.state = "done"
         self.tracks.close_duplicates(track)
         self.released_grasp = track.grasp
-        self._hold_the_line(RETURN_S)
+        self._hold_the_line(self.return_s)
         self._carry(att, phases)
+        self._learn(phases)
         self.finish(att, start_wall, phases)
+
+    def _learn(self, phases: dict) -> None:
+        """Update the running means of the intercept and of lift-to-next-object."""
+        a = LEARNING_RATE
+        self.intercept_s += a * (phases.get("intercept", self.intercept_s) - self.intercept_s)
+        back = phases.get("carry", 0.0) + phases.get("release", 0.0) + self.intercept_s
+        self.return_s += a * (back - self.return_s)
 
     def _hold_the_line(self, lead_s: float) -> None:
         """Decide the belt, between follows: stop it when an open track would leave the reachable
@@ -231,7 +242,14 @@ class TrackingController(LineController):
         cell = self.cell
         t = cell.time_s
         self.log.phase = f"carry to bin {att.class_name}"
-        q_drop, reason = self.planner.carry_goal(self.drop_point(att.class_name))
+        drop = self.drop_point(att.class_name)
+        q_drop, reason = self.planner.carry_goal(drop)
+        if q_drop is None:  # not from here: stop, back over the pick line at this height, and again from there
+            self._stop()
+            q_back = self._over_pick_line()
+            if q_back is not None:
+                self._move_rest(q_back)
+                q_drop, reason = self.planner.carry_goal(drop)
         if q_drop is None:
             att.result, att.reason = "lost", f"carry: {reason}"
             cell.gripper_open()
@@ -242,12 +260,7 @@ class TrackingController(LineController):
         except MotionPlanningError:
             path = None
         if path is None:  # stop, then the stop-and-go cycle's carry (axis 1 first, then down)
-            q_stop = q + 0.5 * qd * cell.arm.config.acceleration_time_s  # about where a full stop ends
-            try:
-                cell.arm.follow(state_to_state(q, qd, q_stop, np.zeros_like(q), self.limits, cell.time_step_s),
-                                settle=False)
-            except MotionPlanningError:
-                cell.arm.settle()
+            self._stop()
             path = self.planner.carry_path(cell.arm.target, q_drop)
         cell.arm.follow(path, settle=False)
         self._come_to_rest()
@@ -258,6 +271,28 @@ class TrackingController(LineController):
         att.released_s_sim = cell.time_s
         phases["release"] = cell.time_s - t
         self.arm_in_view = False
+
+    def _stop(self) -> None:
+        """Bring the moving arm to rest, about where a full stop ends."""
+        cell = self.cell
+        q, qd = self._state()
+        if not np.any(qd):
+            return
+        q_stop = q + 0.5 * qd * cell.arm.config.acceleration_time_s
+        try:
+            cell.arm.follow(state_to_state(q, qd, q_stop, np.zeros_like(q), self.limits, cell.time_step_s),
+                            settle=False)
+        except MotionPlanningError:
+            cell.arm.settle()
+
+    def _over_pick_line(self):
+        """Joints with the TCP moved back over the pick line at its height and orientation (where
+        the stop-and-go cycle lifts), by IK from the current target; None when unreachable."""
+        cell = self.cell
+        T = cell.chain.forward(cell.arm.target)
+        T[:3, 3] -= cell.belt.along(T[:3, 3]) * cell.belt.direction
+        result = cell.arm.solver.solve(T, cell.arm.target)
+        return result.q if result.success else None
 
     def _beside_belt(self, q_from, q_to):
         """A waypoint for moves onto the belt from off it: ``q_to`` with axis 1 turned back towards
@@ -309,15 +344,6 @@ class TrackingController(LineController):
     def _jaw_opening(grasp) -> float:
         """Each finger's opening [m] that clears an object: half its larger side, plus margin."""
         return 0.5 * max(grasp.width_m, grasp.length_m) + JAW_CLEARANCE_M
-
-    def _come_to_rest(self) -> None:
-        """Hold the last target until the measured joints have caught up with it (a release from
-        a moving arm throws the object), at most REST_MAX_STEPS."""
-        arm = self.cell.arm
-        for _ in range(REST_MAX_STEPS):
-            if np.max(np.abs(arm.qd())) < REST_SPEED_RAD_S and np.max(np.abs(arm.q() - arm.target)) < REST_ERROR_RAD:
-                return
-            self.cell.wait(1)
 
     def _stays_high(self, path, min_z_m: float) -> bool:
         """Whether the TCP stays above ``min_z_m`` wherever the path takes it over the belt."""

@@ -35,6 +35,7 @@ class Track:
     detections: int = 0
     attempts: int = 0
     unseen: int = 0  # frames in a row that should have shown it and did not
+    retry_after: int = 0  # after an empty grasp: attempt again only once detected this many times
     state: str = "open"
 
     @property
