@@ -76,13 +76,10 @@ class SimCalibrationConfig:
 
 def _options(config: SimCalibrationConfig, pixels: np.ndarray) -> dict:
     """The keyword options ``estimate`` takes for config.method."""
-    if config.method in ("regression", "regression-orthonormal"):
-        return {"anchor": config.anchor}
-    if config.method == "umeyama-ransac":
-        return {"threshold_mm": config.threshold_mm, "rng": np.random.default_rng(config.seed)}
-    if config.method == "dlt":
-        return {"pixels": pixels}
-    return {}
+    from app.calibration import method_options
+
+    return method_options(config.method, anchor=config.anchor, threshold_mm=config.threshold_mm, seed=config.seed,
+                          pixels=pixels)
 
 
 def _errors(T_est: np.ndarray, T_true: np.ndarray) -> dict:

@@ -51,6 +51,22 @@ def check_method(method: str) -> str:
     return method
 
 
+def method_options(method: str, *, anchor: int = 0, threshold_mm: float | None = None, seed: int = 0,
+                   pixels=None) -> dict:
+    """The keyword options :func:`estimate` takes for ``method``, from the settings a caller has:
+    the regressions' anchor pair, RANSAC's inlier threshold [mm] and seed, DLT's pixels (N, 2)."""
+    import numpy as np
+
+    check_method(method)
+    if method in ("regression", "regression-orthonormal"):
+        return {"anchor": anchor}
+    if method == "umeyama-ransac":
+        return {"threshold_mm": threshold_mm, "rng": np.random.default_rng(seed)}
+    if method == "dlt":
+        return {"pixels": pixels}
+    return {}
+
+
 def estimate(points_base, points_cam=None, method: str = DEFAULT_METHOD, **options) -> Calibration:
     """Estimate T_cam_base with the named method.
 

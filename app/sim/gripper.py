@@ -14,7 +14,7 @@ stronger friction-anchor correction (the world's frictionERP = 0.8) bring that t
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,11 +39,16 @@ PAD_SPINNING_FRICTION = 0.5
 @dataclass(frozen=True)
 class GripResult:
     """After open/close: opening_m is each finger's travel from the centre line [m] (0..0.06);
-    holding: the body held (None if none); steps used."""
+    steps used; ``holding``: the body held (None if none), read from the contacts when asked (a
+    simulator's answer, for tests and scoring; a controller has only the opening)."""
 
     opening_m: float
-    holding: int | None
     steps: int
+    held: Callable[[], int | None] = field(repr=False, compare=False, default=lambda: None)
+
+    @property
+    def holding(self) -> int | None:
+        return self.held()
 
 
 class Gripper:
@@ -119,8 +124,8 @@ class Gripper:
         for k in range(1, self.config.max_steps + 1):
             self._step()
             if abs(self.opening() - target) < OPENING_TOLERANCE_M and self._speed() < SETTLED_SPEED_MPS:
-                return GripResult(self.opening(), self.held_body(), k)
-        return GripResult(self.opening(), self.held_body(), self.config.max_steps)
+                return GripResult(self.opening(), k, self.held_body)
+        return GripResult(self.opening(), self.config.max_steps, self.held_body)
 
     def close(self, force_n: float | None = None) -> GripResult:
         """Close with ``force_n`` per finger (default the config's) until the fingers stop."""
@@ -137,8 +142,8 @@ class Gripper:
             speed = self._speed()
             moving_started = moving_started or speed > 10 * SETTLED_SPEED_MPS
             if (moving_started and speed < SETTLED_SPEED_MPS) or self.opening() <= 1e-4:
-                return GripResult(self.opening(), self.held_body(), k)
-        return GripResult(self.opening(), self.held_body(), self.config.max_steps)
+                return GripResult(self.opening(), k, self.held_body)
+        return GripResult(self.opening(), self.config.max_steps, self.held_body)
 
     def finger_contacts(self, body: int) -> tuple[float, float]:
         """Total normal force [N] of each finger (left, right) on ``body``."""

@@ -114,13 +114,10 @@ def _matrix_lines(T: np.ndarray) -> list[str]:
 
 def method_options(args, pairs) -> dict:
     """The keyword options ``estimate`` takes for args.method, from the CLI flags."""
-    if args.method in ("regression", "regression-orthonormal"):
-        return {"anchor": args.anchor}
-    if args.method == "umeyama-ransac":
-        return {"threshold_mm": args.threshold_mm, "rng": np.random.default_rng(args.seed)}
-    if args.method == "dlt":
-        return {"pixels": pairs.pixels}
-    return {}
+    from app.calibration import method_options as options_for
+
+    return options_for(args.method, anchor=args.anchor, threshold_mm=args.threshold_mm, seed=args.seed,
+                       pixels=pairs.pixels)
 
 
 def check_args(args) -> None:

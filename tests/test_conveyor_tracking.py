@@ -1,0 +1,98 @@
+"""The sensor-only controller on a moving belt: the ground-truth firewall, the TCP moving with the
+belt while it grasps, both belt modes, spurious detections, and the throughput sweep."""
+
+import json
+
+import numpy as np
+import pytest
+
+import pipelines.belt_line as belt_line
+from app.sim.online_trajectory import axis_limits, state_to_state
+from graspdemo.cli import main
+from pipelines.episode import Episode, run_episode
+from pipelines.scenario import load_scenario
+
+BELT_SPEED_TOL_MPS = 0.01  # the TCP's velocity during the close, against the belt's
+
+
+@pytest.fixture(scope="module")
+def short():
+    return load_scenario("default").replace(detector="oracle").with_objects(2)
+
+
+def test_ruckig_moves_reach_position_and_velocity_within_limits():
+    v = np.radians([175.0, 175.0, 175.0, 250.0, 250.0, 360.0])
+    limits = axis_limits(v, 0.25, 0.08)
+    q1, qd1 = np.radians([90.0, 10.0, -20.0, 5.0, 5.0, 30.0]), np.array([0.2, 0.1, 0.0, 0.0, 0.0, 0.0])
+    path = state_to_state(np.zeros(6), np.zeros(6), q1, qd1, limits, 1 / 240)
+    np.testing.assert_allclose(path.positions[-1], q1, atol=1e-12)
+    np.testing.assert_allclose(path.velocities[-1], qd1, atol=1e-12)
+    assert np.all(np.abs(path.velocities) <= v * (1 + 1e-6))
+    accel = np.diff(path.velocities, axis=0) * 240
+    assert np.all(np.abs(accel) <= limits[1] * 1.05)
+    stretched = state_to_state(np.zeros(6), np.zeros(6), q1, qd1, limits, 1 / 240, min_duration_s=2.0)
+    assert stretched.duration_s == pytest.approx(2.0, abs=1 / 240)
+
+
+def test_the_controller_reads_no_ground_truth(tmp_path):
+    """With the world's ground-truth accessors refusing reads outside the task, an episode with the
+    learned detector runs to the end: the controller decided from sensors alone."""
+    scenario = load_scenario("default").with_objects(2)
+    m = Episode(scenario, seed=1, out_dir=tmp_path, video=False, guard=True).run()
+    assert m["finished"] and m["placed_correct"] == 2
+
+
+def test_the_guard_refuses_a_ground_truth_read_outside_the_task(short):
+    with belt_line.BeltLine(short.cell, np.random.default_rng(0), [], 0.5, "tracking", guard=True) as line:
+        body = line.spawn("box", line.conveyor.pick_point[:2]).body
+        with pytest.raises(belt_line.GroundTruthAccess, match="object_pose"):
+            line.object_pose(body)
+        with pytest.raises(belt_line.GroundTruthAccess, match="objects"):
+            list(line.objects)
+        with line.truth():
+            assert line.object_pose(body).shape == (4, 4)
+
+
+def test_the_tcp_moves_with_the_belt_while_the_fingers_close(short, tmp_path, monkeypatch):
+    speeds = []
+    on_close = belt_line.BeltLine.on_close
+
+    def record_speed(self):
+        import pybullet as p
+
+        state = p.getLinkState(self.robot, self.arm.tcp_link, computeLinkVelocity=1, physicsClientId=self.sim.id)
+        speeds.append(np.asarray(state[6]) - self.belt_speed_mps * self.conveyor.direction)
+        on_close(self)
+
+    monkeypatch.setattr(belt_line.BeltLine, "on_close", record_speed)
+    m = run_episode(short, seed=0, out_dir=tmp_path, video=False)
+    assert m["belt_mode"] == "tracking" and m["belt_stops"] == 0 and m["placed_correct"] == 2
+    assert len(speeds) >= 2  # one close per attempt
+    assert np.max(np.linalg.norm(speeds, axis=1)) < BELT_SPEED_TOL_MPS
+
+
+@pytest.mark.parametrize("mode", ["tracking", "stop-and-go"])
+def test_both_belt_modes_place_every_object(short, tmp_path, mode):
+    m = run_episode(short.replace(belt={"mode": mode}), seed=2, out_dir=tmp_path, video=False)
+    assert m["belt_mode"] == mode and m["placed_correct"] == 2 and m["missed"] == 0
+    if mode == "stop-and-go":
+        assert m["belt_stops"] >= 2  # the barrier stopped the belt for each object
+    assert all(a["result"] == "released" for a in m["attempts"] if a["body"] >= 0)
+
+
+def test_spurious_detections_are_attempted_or_rejected_and_cost_no_object(short, tmp_path):
+    scenario = short.replace(faults={"spurious_detections_per_frame": 1.0}).with_objects(3)
+    m = run_episode(scenario, seed=0, out_dir=tmp_path, video=False)
+    assert m["placed_correct"] == 3 and m["missed"] == 0
+    false = [a for a in m["attempts"] if a["closed"] and a["body"] < 0]
+    assert m["false_attempts"] == len(false)
+    assert all(a["result"] == "empty" for a in false)
+
+
+def test_throughput_sweep_on_a_small_case(tmp_path, capsys):
+    rc = main(["throughput", "--scenario", "default", "--detector", "oracle", "--objects", "2", "--rates",
+               "600,1000", "--modes", "tracking", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["tracking"]["arrival_per_hour"] in (600.0, 1000.0)
+    assert len(r["points"]["tracking"]) >= 1 and (tmp_path / "default_throughput.png").stat().st_size > 1000
