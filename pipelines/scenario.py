@@ -272,11 +272,13 @@ class Scenario:
         return self.bins.classes or tuple(dict.fromkeys(self.objects.classes))
 
     def with_objects(self, count: int) -> Scenario:
-        """A copy feeding ``count`` objects, its time limit extended to what feeding them and
-        TIME_LIMIT_TAIL_S more take (never shortened)."""
+        """A copy feeding ``count`` objects, its time limit extended (never shortened) to what
+        feeding them takes on a running belt, or picking them at the criterion's longest mean
+        cycle (a stopping belt), whichever is longer, plus TIME_LIMIT_TAIL_S."""
         feed_s = (BeltConfig.length_m / 2 + count * self.objects.spacing_m) / self.belt.speed_mps
-        return self.replace(objects={"count": count}, time_limit_s=max(self.time_limit_s,
-                                                                        min(feed_s + TIME_LIMIT_TAIL_S, 36000.0)))
+        picks_s = count * self.success.max_mean_cycle_s_sim
+        limit = min(max(feed_s, picks_s) + TIME_LIMIT_TAIL_S, 36000.0)
+        return self.replace(objects={"count": count}, time_limit_s=max(self.time_limit_s, limit))
 
     def replace(self, **sections) -> Scenario:
         """A copy with top-level fields or whole sections replaced (``objects={"count": 2}``
