@@ -1,8 +1,9 @@
 """`graspdemo throughput`: the highest arrival rate a scenario's cell sustains, in each belt mode.
 
 For each belt mode, episodes of the scenario run at rising arrival rates (objects fed per hour:
-the belt's speed over the spacing); the sweep of a mode stops at the first rate where the share
-placed in the right bin falls below ``min_placed_rate``. The highest rate before it is the
+the belt's speed over the spacing); the sweep of a mode stops after FAILURES_TO_STOP rates in a
+row where the share placed in the right bin falls below ``min_placed_rate`` (one failure can be
+a single dropped object, not the cell's limit). The highest rate that kept the share is the
 mode's sustainable arrival rate, and its placed-per-hour figure the sustained throughput. A PNG
 plots placed share and placed per hour against the arrival rate, both modes.
 """
@@ -16,6 +17,7 @@ from pipelines.scenario import BELT_MODES, Scenario
 
 DEFAULT_RATES_PER_H = (400, 600, 800, 1000, 1100, 1200, 1300, 1400, 1500, 1600, 1800, 2000)
 MIN_PLACED_RATE = 0.99
+FAILURES_TO_STOP = 2
 
 
 @dataclass(frozen=True)
@@ -55,7 +57,7 @@ def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) 
 
     result = {}
     for mode in config.modes:
-        points, best = [], None
+        points, best, failures = [], None, 0
         for rate in config.rates_per_h:
             s = at_rate(scenario, mode, rate, config.objects)
             summary = run_sweep(s, list(range(config.seeds)), Path(out_dir) / f"{mode}_{int(rate)}", video=False,
@@ -66,9 +68,12 @@ def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) 
             points.append(point)
             if progress is not None:
                 progress(mode, point)
-            if not point["placed_rate"] >= config.min_placed_rate:
-                break
-            best = point
+            if point["placed_rate"] >= config.min_placed_rate:
+                best, failures = point, 0
+            else:
+                failures += 1
+                if failures >= FAILURES_TO_STOP:
+                    break
         result[mode] = {"arrival_per_hour": None if best is None else best["arrival_per_hour"],
                         "max_placed_per_hour": None if best is None else best["placed_per_hour"],
                         "points": points}
