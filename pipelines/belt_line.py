@@ -159,7 +159,9 @@ class BeltLine(World):
     def along(self, body: int) -> tuple[float, float]:
         """(distance downstream of the pick line, height above the belt top) [m] of a body; the
         height is NaN when the body is not above the belt's footprint."""
-        position = self.object_pose(body)[:3, 3]
+        return self._along_of(self.object_pose(body)[:3, 3])
+
+    def _along_of(self, position: np.ndarray) -> tuple[float, float]:
         rel = position - self.conveyor.pick_point
         along = float(rel @ self.conveyor.direction)
         return along, float(rel[2]) if self.conveyor.over(position) else float("nan")
@@ -226,10 +228,10 @@ class BeltLine(World):
             self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
         blocked = False
         for body in sorted(self.objects):
-            along, up = self.along(body)
-            if self.object_pose(body)[2, 3] < FLOOR_BAND_M:  # in a bin, or on the floor
-                if body not in self._on_floor and not any(b.contains(self.object_pose(body)[:3, 3])
-                                                          for b in self.bins.values()):
+            position = self.object_pose(body)[:3, 3]  # one pose query per body and step
+            along, up = self._along_of(position)
+            if position[2] < FLOOR_BAND_M:  # in a bin, or on the floor
+                if body not in self._on_floor and not any(b.contains(position) for b in self.bins.values()):
                     self._on_floor.add(body)  # kept (a removed body's id would be reused)
                     self.fell.append(body)
                 continue

@@ -84,6 +84,7 @@ class CellInterface:
         self._line = line
         self._detector = detector
         self.T_base_cam = np.asarray(T_base_cam, dtype=float)
+        self.T_cam_base = np.linalg.inv(self.T_base_cam)
         self.encoder = encoder
         world = line
         self.arm = world.arm  # the motion commands; its joint readings are the joint sensors

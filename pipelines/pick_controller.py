@@ -84,15 +84,10 @@ class LineController:
         belt = self.cell.belt
         if not (-self.track_from_m <= belt.along(point) <= ZONE_AHEAD_M):
             return False
-        uv, z = pinhole.project(seen.K, pinhole.transform_points(np.linalg.inv(self.cell.T_base_cam), point[None]))
+        uv, z = pinhole.project(seen.K, pinhole.transform_points(self.cell.T_cam_base, point[None]))
         H, W = seen.depth_m.shape
         u, v = uv[0]
         return bool(z[0] > 0 and margin_px <= u < W - margin_px and margin_px <= v < H - margin_px)
-
-    def grasp_pose(self, T: np.ndarray, grasp) -> np.ndarray:
-        """A perceived grasp with the finger tips kept above the belt and the wrist above the
-        object's top (pipelines/pick_planner.py)."""
-        return self.planner.grasp_pose_from(T, grasp)
 
     # -- records ------------------------------------------------------------------------------
     def new_attempt(self, track) -> Attempt:
@@ -165,7 +160,7 @@ class StopAndGoController(LineController):
         for attempt in range(1 + g.retries):
             track.attempts += 1
             travel, _ = cell.encoder.read()
-            T = self.grasp_pose(track.T_base_tcp(travel), track.grasp)
+            T = self.planner.grasp_pose_from(track.T_base_tcp(travel), track.grasp)
             att.grasp_width_m = float(track.grasp.width_m)
             held, att.reason = self._grasp(T, track.grasp, att, mark)
             if held:

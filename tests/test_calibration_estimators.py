@@ -21,7 +21,7 @@ from app.calibration import (
 )
 from app.spatial import invert_transform, make_transform, pose_to_transform, rot_z
 
-EXACT_METRIC = 1e-9  # the noise-free target, paper metric
+EXACT_METRIC = 1e-9  # noise-free data: every method within this, paper metric
 EXACT_RESIDUAL_MM = 1e-6
 EXACT_K_PX = 1e-6
 K_TEST = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])

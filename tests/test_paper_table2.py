@@ -9,7 +9,7 @@ import numpy as np
 from app.calibration import estimate_regression, paper_metric
 from pipelines import paper_table2 as t2
 
-# The brief's reading of the paper: eq. 47 is met "to about 1e-2" from the rounded inputs.
+# Eq. 47 is reproduced "to about 1e-2" from the rounded inputs.
 EQ47_METRIC_TOLERANCE = 2e-2
 # Rounding of 3-4 digit inputs cannot excuse more than a few centimetres in any element.
 TOLERANCE_SANITY_MAX = 0.05
