@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.sim import pinhole
+
 DETECTOR_KINDS = ("oracle", "maskrcnn")
 
 
@@ -27,14 +29,13 @@ class Extrinsics:
 
 def extrinsics(calibration_file=None, *, camera, seed: int, poses: int, method: str | None = None,
                depth_noise_mm: float | None = None, renderer: str | None = None, cell=None) -> Extrinsics:
-    """Read ``calibration_file`` (docs/calibration.md), or calibrate in the simulated cell now:
+    """Read ``calibration_file`` (docs/calibration.md; refused as :func:`read_checked_calibration`
+    says), or calibrate in the simulated cell now:
     the sphere tool at ``poses`` poses seen by ``camera`` (app.sim.config.CameraConfig), with
     ``depth_noise_mm`` (sigma at 1 m), estimator ``method``, in ``cell`` (None: the default cell).
     Arguments left None take pipelines.sim_calibration.SimCalibrationConfig's defaults."""
     if calibration_file:
-        from app.calibration import read_calibration
-
-        record = read_calibration(calibration_file)
+        record, _ = read_checked_calibration(calibration_file, camera=camera, cell=cell)
         return Extrinsics(record.T_base_cam, record.method, "file")
     from pipelines.sim_calibration import SimCalibrationConfig, calibrate_in_sim
 
@@ -43,6 +44,63 @@ def extrinsics(calibration_file=None, *, camera, seed: int, poses: int, method: 
                                   **{k: v for k, v in given.items() if v is not None})
     report, _, _, calibration = calibrate_in_sim(config)
     return Extrinsics(np.linalg.inv(calibration.T_cam_base), calibration.method, "sim", report["poses_used"])
+
+
+def belt_pick_point(cell) -> np.ndarray:
+    """The belt's pick point (3,) [m] in the robot-base frame, from the cell's configuration alone
+    (what app.sim.conveyor.Conveyor.pick_point gives once built): ``pick_offset_m`` downstream of
+    the belt centre, on its top. A cell without a belt: the camera's target."""
+    belt = cell.belt
+    if belt is None:
+        return np.asarray(cell.camera.target_m, dtype=float)
+    yaw = np.radians(belt.yaw_deg)
+    return np.array([belt.centre_xy_m[0] + belt.pick_offset_m * np.cos(yaw),
+                     belt.centre_xy_m[1] + belt.pick_offset_m * np.sin(yaw), belt.top_height_m])
+
+
+def check_sees_point(T_base_cam: np.ndarray, camera, point, label: str, what: str = "the belt's pick point") -> None:
+    """ValueError starting with ``label`` unless ``point`` (3,) [m, base frame] projects, with the
+    intrinsics of ``camera`` (app.sim.config.CameraConfig) and the pose T_base_cam, inside the
+    image and between the near and far planes."""
+    W, H = camera.width_px, camera.height_px
+    K = pinhole.intrinsics(W, H, camera.fovy_deg)
+    point = np.asarray(point, dtype=float)
+    uv, depth = pinhole.project(K, pinhole.transform_points(np.linalg.inv(T_base_cam), point))
+    (u, v), z = uv[0], float(depth[0])
+    in_image = -0.5 <= u <= W - 0.5 and -0.5 <= v <= H - 0.5
+    if camera.near_m <= z <= camera.far_m and in_image:
+        return
+    xyz = ", ".join(f"{c:.3g}" for c in point)
+    where = (f"behind the camera (depth {z:.3g} m)" if z <= 0 else f"at pixel ({u:.4g}, {v:.4g}), depth {z:.4g} m")
+    raise ValueError(f"{label}: the calibrated camera does not see the pick zone: {what} ({xyz}) m lands {where}; "
+                     f"expected inside the {W}x{H} image, {camera.near_m:g} to {camera.far_m:g} m in front of the "
+                     "camera (is this a calibration of this cell's camera, in metres?)")
+
+
+def read_checked_calibration(path, *, camera=None, cell=None, option: str | None = None):
+    """Read a calibration file and refuse an implausible one; returns (record, warnings).
+
+    Refused with a ValueError naming ``option`` (e.g. "--calibration") and the file: what
+    app.calibration.read_calibration refuses, what app.calibration.sanity.check_record refuses
+    (millimetres, a camera kilometres away, large residuals, ...), and a camera that does not see
+    the belt's pick point (:func:`check_sees_point`; ``cell``: app.sim.config.CellConfig, None the
+    default cell; ``camera``: its intrinsics, default the cell's). warnings: the sanity warnings'
+    messages."""
+    from app.calibration import check_record, read_calibration
+
+    label = f"{option} {path}" if option else str(path)
+    try:
+        record = read_calibration(path)
+    except ValueError as exc:
+        raise ValueError(f"{option} {exc}" if option else str(exc)) from None
+    report = check_record(record)
+    report.raise_if_refused(label)
+    if cell is None:
+        from app.sim.config import CellConfig
+
+        cell = CellConfig()
+    check_sees_point(record.T_base_cam, camera or cell.camera, belt_pick_point(cell), label)
+    return record, [w.message for w in report.warnings]
 
 
 def extrinsic_errors(T_base_cam: np.ndarray, T_base_cam_true: np.ndarray) -> dict:

@@ -26,10 +26,12 @@ import numpy as np
 
 from app.sim import pinhole
 from app.sim.objects import SpawnSchedule, plan_spawns
+from pipelines import interrupts
 from pipelines.belt_line import BeltLine
 from pipelines.cell_interface import CellInterface, Encoder
 from pipelines.cell_setup import extrinsic_errors, extrinsics, make_detector
 from pipelines.faults import SpuriousDetections
+from pipelines.metrics import write_json
 from pipelines.pick_controller import StopAndGoController
 from pipelines.recorder import EpisodeRecorder, output_paths
 from pipelines.scenario import Scenario
@@ -86,7 +88,9 @@ class Episode:
         schedule = SpawnSchedule(count=s.objects.count, spacing_m=s.objects.spacing_m, classes=s.objects.classes,
                                  lateral_jitter_m=s.objects.lateral_jitter_m)
         events = plan_spawns(schedule, cell.classes, s.belt.speed_mps, cell.time_step_s, rng)
-        with BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.mode, log.on_step, guard=self.guard) as line:
+        # From here a first signal only sets interrupts' flag; _loop ends the episode at its next step.
+        with interrupts.deferred(), BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.mode, log.on_step,
+                                             guard=self.guard) as line:
             log.bind(line)
             log.start_step = line.steps
             detector = self.detector if self.detector is not None else make_detector(self.detector_kind, line)
@@ -102,21 +106,28 @@ class Episode:
                 data = self._loop(line, controller, log)
             finally:
                 log.close_video()
-        log.write_summary_png(data)
+        with interrupts.deferred():
+            log.write_summary_png(data)
         return data
 
     def _loop(self, line: BeltLine, controller, log: EpisodeRecorder) -> dict:
         limit = line.steps + int(round(self.scenario.time_limit_s / line.config.time_step_s))
         log.phase = "belt running"
         line.start_belt()
-        while line.steps < limit and not line.done:
+        while line.steps < limit and not line.done and not interrupts.requested():
             controller.act()
             self._record_passed(line, log)
+        stopped = interrupts.requested()  # SIGINT/SIGTERM under `graspdemo run`: keep what finished
         self._record_passed(line, log)
         line.step(RELEASE_SETTLE_STEPS)
-        for body in line.on_belt():  # still on the belt at the time limit
-            log.missed(body, "time limit")
+        if not stopped:
+            for body in line.on_belt():  # still on the belt at the time limit
+                log.missed(body, "time limit")
         line.score_bins(log.picks)
+        if stopped:
+            data = {**log.snapshot(line, final=True), "interrupted": stopped}
+            write_json(Path(log.paths["metrics"]), data)
+            return data
         return log.write(line, final=True)
 
     @staticmethod

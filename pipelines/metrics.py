@@ -7,11 +7,12 @@ Everything here is plain data (JSON-ready). Wall-clock fields are named ``*_wall
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from app.io_paths import atomic_write_text
 
 WALL_KEYS = ("wall_s", "cycle_s_wall", "mean_cycle_s_wall", "real_time_factor", "render_fps", "wall_s_per_pick",
              "calibration_wall_s", "video_wall_s")
@@ -100,13 +101,9 @@ def pick_dict(record: PickRecord) -> dict:
 
 
 def write_json(path: Path, data: dict) -> Path:
-    """Write atomically (a partial file never replaces a finished one)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_clean(data), indent=1))
-    os.replace(tmp, path)
-    return path
+    """Write atomically: a unique temporary file beside ``path``, then a rename (app.io_paths), so a
+    partial file never replaces a finished one and concurrent writers never share a temporary."""
+    return atomic_write_text(path, json.dumps(_clean(data), indent=1))
 
 
 def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: float, attempts=(),

@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import json
+import math
+import sys
 from pathlib import Path
 
 
@@ -52,11 +54,45 @@ def register(sub) -> None:
     e.set_defaults(func=run_eval_grasp)
 
 
+PROGRAM_EVAL = "graspdemo eval-grasp"
+MIN_SIDE_PX, MAX_SIDE_PX = 16, 4096  # app.sim.config.CameraConfig's range for width_px / height_px
+
+
+def check_dataset_args(args) -> Path:
+    """The options of `dataset`, before any frame is rendered; returns --out as a Path."""
+    from app.io_paths import check_output_dir
+
+    if args.images < 3:
+        raise ValueError(f"--images: got {args.images}; expected an integer >= 3 (train, val and test need one "
+                         "frame each)")
+    if args.seed < 0:
+        raise ValueError(f"--seed: got {args.seed}; expected an integer >= 0")
+    if (args.width is None) != (args.height is None):
+        raise ValueError(f"--width/--height: got {args.width} x {args.height}; expected both or neither")
+    for option, value in (("--width", args.width), ("--height", args.height)):
+        if value is not None and not MIN_SIDE_PX <= value <= MAX_SIDE_PX:
+            raise ValueError(f"{option}: got {value}; expected an integer in [{MIN_SIDE_PX}, {MAX_SIDE_PX}] pixels")
+    out = check_output_dir(args.out, "--out")
+    existing = existing_dataset(out)
+    if existing and not args.overwrite:
+        raise ValueError(f"--out {out}: already holds a dataset ({', '.join(existing)}); pass --overwrite to "
+                         "replace it or choose another folder")
+    return out
+
+
+def existing_dataset(out: Path) -> list[str]:
+    """The dataset files and split folders already in ``out`` (names)."""
+    from detectors.coco_format import DATASET_FILE, SPLITS
+
+    return [name for name in (DATASET_FILE, *SPLITS) if (out / name).exists()]
+
+
 def run_dataset(args) -> int:
     from pipelines.dataset import generate_dataset
     from pipelines.dataset_config import DatasetConfig
 
-    config = DatasetConfig(images=args.images, out=Path(args.out), seed=args.seed, width_px=args.width,
+    out = check_dataset_args(args)
+    config = DatasetConfig(images=args.images, out=out, seed=args.seed, width_px=args.width,
                            height_px=args.height, renderer=args.renderer, progress=not (args.no_progress or args.json),
                            overwrite=args.overwrite, generic=not args.no_generic)
     s = generate_dataset(config)
@@ -73,10 +109,32 @@ def run_dataset(args) -> int:
     return 0
 
 
+def check_eval_grasp_args(args) -> None:
+    """The options of `eval-grasp`, before any model is loaded or frame rendered; the calibration
+    file's sanity warnings go to stderr."""
+    if args.objects < 1:
+        raise ValueError(f"--objects: got {args.objects}; expected an integer >= 1")
+    if args.calibration_poses < 4:
+        raise ValueError(f"--calibration-poses: got {args.calibration_poses}; expected an integer >= 4")
+    if not (math.isfinite(args.depth_noise_mm) and args.depth_noise_mm >= 0):
+        raise ValueError(f"--depth-noise-mm: got {args.depth_noise_mm:g}; expected a finite number >= 0")
+    if args.seed < 0:
+        raise ValueError(f"--seed: got {args.seed}; expected an integer >= 0")
+    if args.weights is not None and not Path(args.weights).is_file():
+        raise ValueError(f"--weights {args.weights}: no such file; expected the detector's weights")
+    if args.calibration is not None:
+        from pipelines.cell_setup import read_checked_calibration
+
+        _, warnings = read_checked_calibration(args.calibration, option="--calibration")
+        for message in warnings:
+            print(f"{PROGRAM_EVAL}: warning: --calibration {args.calibration}: {message}", file=sys.stderr)
+
+
 def run_eval_grasp(args) -> int:
     from pipelines.eval_grasp import EvalGraspConfig
     from pipelines.eval_grasp import run_eval_grasp as run
 
+    check_eval_grasp_args(args)
     config = EvalGraspConfig(objects=args.objects, detector=args.detector,
                              weights=None if args.weights is None else Path(args.weights),
                              calibration=None if args.calibration is None else Path(args.calibration),
