@@ -102,12 +102,18 @@ class BeltLine(World):
         self.released: int | None = None  # the body between the fingers at the last release (scorer)
         self.aimed: int | None = None  # the body nearest to where the fingers last closed (scorer)
         self.aim_error_m = float("nan")  # ... and its centre's horizontal distance from the TCP [m]
+        self.fed_s: dict[int, float] = {}  # serial -> when the feeder placed it [s]
+        self.bin_ready: dict[str, bool] = {}  # bin name -> in place and accepting (False while changed)
+        self._changes_due: dict[str, float] = {}  # bin name -> when its empty replacement is in place [s]
+        self.bin_changes: list[dict] = []  # every completed change: bin, requested_s, done_s, objects
+        self.emptied: dict[int, str] = {}  # serial -> the bin it was carried away in (scorer)
         self._servo = None
         self._servo_k = 0
         self._truth_depth = 0
         self.guard = False
         super().__init__(config, rng)
         self.run_speed_mps = config.belt.speed_mps
+        self.bin_ready = {name: True for name in self.bins}
         self.view_upstream_m = self._view_upstream_m()
         self.guard = guard
         if guard:
@@ -184,6 +190,7 @@ class BeltLine(World):
         with self.truth():
             obj = super().spawn(*args, **kwargs)
         self.serials[obj.body] = len(self.serials_seen)  # ids of removed bodies are reused
+        self.fed_s[len(self.serials_seen)] = self.time_s
         self.serials_seen.append(obj.body)
         return obj
 
@@ -194,6 +201,31 @@ class BeltLine(World):
     def remove(self, body: int) -> None:
         with self.truth():
             super().remove(body)
+
+    # -- bin changes ------------------------------------------------------------------------
+    def request_bin_change(self, name: str) -> None:
+        """The controller counts bin ``name`` full: it stops accepting now, and an empty bin stands
+        in its place ``changeover_s`` later (a request for a bin already being changed is ignored)."""
+        if name not in self.bins:
+            raise ValueError(f"bin change: got bin {name!r}; expected one of {', '.join(self.bins)}")
+        if self.bin_ready[name]:
+            self.bin_ready[name] = False
+            self._changes_due[name] = self.time_s + self.config.bins.changeover_s
+
+    def _service_bins(self) -> None:
+        """Complete the changes that are due: the full bin's objects are scored where they lie and
+        carried away with it (removed); the empty bin is ready."""
+        for name, due in list(self._changes_due.items()):
+            if self.time_s < due:
+                continue
+            inside = [body for body in sorted(self.objects) if self.bins[name].contains(self.object_pose(body)[:3, 3])]
+            for body in inside:
+                self.emptied[self.serial(body)] = name
+                self.remove(body)
+            self.bin_changes.append({"bin": name, "requested_s": due - self.config.bins.changeover_s,
+                                     "done_s": self.time_s, "objects": len(inside)})
+            del self._changes_due[name]
+            self.bin_ready[name] = True
 
     def servo_path(self, path) -> None:
         self._servo, self._servo_k = path, 0
@@ -213,6 +245,8 @@ class BeltLine(World):
                     self._servo = None
             with self.truth():
                 self._feed_and_watch()
+                if self._changes_due:
+                    self._service_bins()
                 super().step(1)  # the physics: the world's own business
             if self.on_step is not None:
                 self.on_step(self)
@@ -295,7 +329,8 @@ class BeltLine(World):
 
     def record(self, index: int, body: int, **fields) -> PickRecord:
         """A row for ``body`` with its true class."""
-        return PickRecord(index=index, body=body, true_class=self.true_class(body), **fields)
+        return PickRecord(index=index, body=body, true_class=self.true_class(body),
+                          fed_s_sim=self.fed_s.get(self.serial(body), float("nan")), **fields)
 
     def grasp_error_m(self, body: int, T_base_tcp: np.ndarray) -> float:
         """Horizontal distance [m] of a grasp from the body's centre."""
@@ -304,17 +339,25 @@ class BeltLine(World):
 
     def score_placement(self, rec: PickRecord, body: int) -> None:
         """Where ``body`` lies now: outcome "placed" (in a bin) or "dropped", the bin's name, and
-        whether it is the bin of its true class."""
+        whether it is a bin of its true class."""
         with self.truth():
             position = self.object_pose(body)[:3, 3] if body in self.objects else np.full(3, np.nan)
         inside = [name for name, b in self.bins.items() if b.contains(position)]
-        rec.placed_bin = inside[0] if inside else ""
-        rec.outcome = "placed" if inside else "dropped"
-        rec.correct = bool(inside) and inside[0] == rec.true_class
+        self._score(rec, inside[0] if inside else "")
 
-    def score_bins(self, picks: list[PickRecord]) -> None:
-        """Read the bins at the end: an object counts where it finally lies."""
+    def _score(self, rec: PickRecord, bin_name: str) -> None:
+        rec.placed_bin = bin_name
+        rec.outcome = "placed" if bin_name else "dropped"
+        rec.correct = bool(bin_name) and self.bins[bin_name].class_name == rec.true_class
+
+    def score_bins(self, rows: dict[int, PickRecord]) -> None:
+        """Read the bins at the end (``rows``: serial -> record): an object counts where it finally
+        lies, or in the bin it was carried away in by a bin change."""
         with self.truth():
-            for p in picks:
-                if p.outcome in ("placed", "dropped") and p.body in self.objects:
+            for serial, p in rows.items():
+                if p.outcome not in ("placed", "dropped"):
+                    continue
+                if serial in self.emptied:
+                    self._score(p, self.emptied[serial])
+                elif p.body in self.objects and self.serial(p.body) == serial:
                     self.score_placement(p, p.body)

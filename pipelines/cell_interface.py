@@ -9,7 +9,8 @@ has no body ids and no true poses. :class:`CellInterface` is that boundary: the 
 Sensors: :meth:`detect` (one RGB-D frame through the detector, with K and the encoder reading
 at the frame's time), :attr:`encoder` (belt travel [m] and speed [m/s], with the scenario's
 noise), :meth:`barrier_blocked`, :meth:`finger_opening_m` / :meth:`finger_forces_n`, the arm's
-measured joints. Actuators: the arm's motion commands, the gripper, the belt drive.
+measured joints, :meth:`bin_ready` (a bin in place and accepting). Actuators: the arm's motion
+commands, the gripper, the belt drive, :meth:`request_bin_change` (the line's bin handling).
 """
 
 from __future__ import annotations
@@ -43,6 +44,21 @@ class BeltGeometry:
         """Whether ``point`` (3,) [m] lies above the belt's footprint grown by ``margin_m``."""
         return (abs(self.across(point)) <= self.width_m / 2 + margin_m
                 and abs(self.along(point) + self.pick_offset_m) <= self.length_m / 2 + margin_m)
+
+
+@dataclass(frozen=True)
+class BinGeometry:
+    """Where a bin is (configured): its name, the class it collects, floor-plan centre (2,) [m],
+    floor and rim heights [m], inner size (x, y) [m] (axis-aligned), and the point above it where
+    the carry ends by default (3,) [m]."""
+
+    name: str
+    class_name: str
+    centre_xy: np.ndarray
+    floor_z: float
+    rim_z: float
+    inner_size: tuple[float, float]
+    drop_point: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -95,7 +111,9 @@ class CellInterface:
         c = world.conveyor
         self.belt = BeltGeometry(c.pick_point.copy(), c.direction.copy(), c.lateral.copy(), c.config.width_m,
                                  c.config.length_m, c.config.pick_offset_m, c.config.speed_mps)
-        self.drop_points = {name: b.drop_point for name, b in world.bins.items()}
+        self.bins = {name: BinGeometry(name, b.class_name, np.array(b.centre_xy_m), b.floor_height_m, b.rim_height_m,
+                                       tuple(b.inner_size_m), b.drop_point) for name, b in world.bins.items()}
+        self.belt_top_z = float(c.pick_point[2])
         self.far_m = world.camera.config.far_m
 
     # -- clock ----------------------------------------------------------------------------
@@ -118,6 +136,10 @@ class CellInterface:
 
     def barrier_blocked(self) -> bool:
         return self._line.barrier_blocked
+
+    def bin_ready(self, name: str) -> bool:
+        """Whether bin ``name`` is in place and accepting (False while it is being changed)."""
+        return self._line.bin_ready[name]
 
     def finger_opening_m(self) -> float:
         """Each finger's travel from the centre line [m]."""
@@ -143,6 +165,11 @@ class CellInterface:
     def belt_start(self, mute_m: float = 0.0) -> None:
         """Run the belt; the light barrier's stop is muted for the next ``mute_m`` of travel."""
         self._line.start_belt(mute_m)
+
+    def request_bin_change(self, name: str) -> None:
+        """Ask the line to change bin ``name`` (counted full): it stops accepting until an empty
+        one is in place, ``bins.changeover_s`` later."""
+        self._line.request_bin_change(name)
 
     def belt_stop(self) -> None:
         self._line.stop_belt()

@@ -123,7 +123,7 @@ class Episode:
         if not stopped:
             for body in line.on_belt():  # still on the belt at the time limit
                 log.missed(body, "time limit")
-        line.score_bins(log.picks)
+        line.score_bins(log.rows)
         if stopped:
             data = {**log.snapshot(line, final=True), "interrupted": stopped}
             write_json(Path(log.paths["metrics"]), data)

@@ -15,7 +15,9 @@ import numpy as np
 from app.io_paths import atomic_write_text
 
 WALL_KEYS = ("wall_s", "cycle_s_wall", "mean_cycle_s_wall", "real_time_factor", "render_fps", "wall_s_per_pick",
-             "calibration_wall_s", "video_wall_s")
+             "calibration_wall_s", "video_wall_s",
+             "rss_mb", "rss_start_mb", "rss_end_mb", "rss_growth_mb")  # the machine's, not the episode's
+WINDOW_S = 600.0  # placed rate per window of this much simulated time (by when the objects were fed)
 
 
 @dataclass
@@ -49,6 +51,8 @@ class PickRecord:
     cycle_s_wall: float = float("nan")
     phases_s_sim: dict = field(default_factory=dict)
     released_s_sim: float = float("nan")
+    fed_s_sim: float = float("nan")
+    rss_mb: float = float("nan")
 
 
 @dataclass
@@ -145,6 +149,25 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         "wall_s_per_pick": wall_s / max(len(picks), 1),
         "real_time_factor": sim_s / wall_s if wall_s > 0 else float("nan"),
     }
+
+
+def process_rss_mb() -> float:
+    """This process' resident set size [MB]."""
+    import psutil
+
+    return psutil.Process().memory_info().rss / 1e6
+
+
+def windows(picks: list[PickRecord], window_s: float = WINDOW_S) -> list[dict]:
+    """Objects grouped by when they were fed, ``window_s`` [s] at a time: per window its start
+    and end [s], how many were fed, and how many (and what fraction) ended in the right bin."""
+    grouped: dict[int, list[PickRecord]] = {}
+    for p in picks:
+        if np.isfinite(p.fed_s_sim):
+            grouped.setdefault(int(p.fed_s_sim // window_s), []).append(p)
+    return [{"from_s": k * window_s, "to_s": (k + 1) * window_s, "fed": len(rows),
+             "placed_correct": sum(p.correct for p in rows),
+             "placed_correct_rate": sum(p.correct for p in rows) / len(rows)} for k, rows in sorted(grouped.items())]
 
 
 def without_wall_clock(data):

@@ -22,11 +22,14 @@ Two belt modes (scenario ``belt.mode``):
 
 from __future__ import annotations
 
+import itertools
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from app.sim.gripper import CLOSED_EMPTY_M, FINGERTIP_BEYOND_TCP_M
+from pipelines.bin_fill import BinFill
 from pipelines.metrics import Attempt
 from pipelines.pick_planner import PickPlanner
 from pipelines.tracks import TrackBook
@@ -40,9 +43,10 @@ BARRIER_MUTE_M = 0.15  # belt travel the barrier ignores after a restart past an
 REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
 REST_ERROR_RAD = 0.005  # joint errors below this: the arm is at rest over the bin
 REST_MAX_STEPS = 360  # 1.5 s: a wrist axis lagging its path may need that long
-DROP_GRID = 3  # release points per bin: a DROP_GRID x DROP_GRID grid over its floor
-DROP_PITCH_M = 0.08  # their spacing [m] (inside a 0.46 m bin, a bouncing object stays clear of the walls)
-DROP_LOWER_M = 0.0  # release this far below the bin's drop point
+PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
+RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
+RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
+BIN_WAIT_STEPS = 48  # with no bin ready, the arm holds the object and looks again after this many steps
 
 
 class LineController:
@@ -57,7 +61,10 @@ class LineController:
         self.log = log
         self.planner = PickPlanner(cell, scenario.grasp)
         self.tracks = TrackBook(cell.belt.direction)
-        self.placed_in: dict[str, int] = {}  # the controller's count of releases per bin
+        self.placed_in: dict[str, int] = {}  # the controller's count of releases per bin (all changes)
+        self.fills = {name: BinFill(b.centre_xy, b.inner_size, b.floor_z, b.rim_z, scenario.bins.capacity)
+                      for name, b in cell.bins.items()}
+        self.changing: set[str] = set()  # bins sent for a change, not yet back
 
     # -- perception ---------------------------------------------------------------------------
     def observe(self) -> float:
@@ -115,17 +122,86 @@ class LineController:
                 return
             self.cell.wait(1)
 
-    def drop_point(self, class_name: str) -> np.ndarray:
-        """Where to release an object of the detected class (a class without a bin: the first bin):
-        over the next cell of a DROP_GRID x DROP_GRID grid on the bin's floor, so that the objects
-        the controller has placed there (its own count) spread out instead of piling up."""
-        points = self.cell.drop_points
-        name = class_name if class_name in points else next(iter(points))
-        k = self.placed_in.get(name, 0)
-        self.placed_in[name] = k + 1
-        i, j = divmod(k % (DROP_GRID * DROP_GRID), DROP_GRID)
-        offset = (np.array([i, j], dtype=float) - (DROP_GRID - 1) / 2) * DROP_PITCH_M
-        return points[name] + np.array([offset[0], offset[1], -DROP_LOWER_M])
+    # -- bins -------------------------------------------------------------------------------
+    def bins_for(self, class_name: str) -> list[str]:
+        """The bins of the detected class in fill order (a class without a bin: the first bin's)."""
+        bins = self.cell.bins
+        name = class_name if any(b.class_name == class_name for b in bins.values()) else \
+            next(iter(bins.values())).class_name
+        return [b.name for b in bins.values() if b.class_name == name]
+
+    def drop_point(self, class_name: str, grasp, reachable=None) -> np.ndarray:
+        """Where the TCP releases an object of the detected class held by ``grasp`` (the perceived
+        grasp it was picked with: its top, width and length): over the next place of the fill
+        pattern (pipelines/bin_fill.py) of the first bin of its class that is ready and has room,
+        as low as ``reachable(point)`` accepts (:meth:`_reachable_place`). A bin found full is
+        sent for a change; with none ready, the arm waits holding the object."""
+        footprint = float(np.hypot(grasp.width_m, grasp.length_m))
+        belt_top = self.cell.belt_top_z
+        height = max(float(grasp.top_z_m) - belt_top, 0.0)
+        hang = float(grasp.T_base_tcp[2, 3]) - belt_top  # the TCP above the object's bottom
+        waited = 0
+        while True:
+            for name in self.bins_for(class_name):
+                if not self._bin_usable(name):
+                    continue
+                fill = self.fills[name]
+                found = self._reachable_place(fill, footprint, height, hang, reachable, self.cell.bins[name].drop_point)
+                if found is None:
+                    self._change_bin(name)
+                    continue
+                placement, point = found
+                fill.commit(placement, height)
+                if fill.plan(footprint, height) is None:  # the next one of this size would not fit
+                    self._change_bin(name)
+                self.placed_in[name] = self.placed_in.get(name, 0) + 1
+                self.log.bin_wait_s += waited * self.cell.time_step_s
+                return point
+            self.log.phase = "wait for a bin"
+            self.cell.wait(BIN_WAIT_STEPS)
+            waited += BIN_WAIT_STEPS
+
+    def _can_release_at(self, point) -> bool:
+        """Whether the carry reaches ``point`` with the arm RELEASE_CLEARANCE_M clear of the scenery
+        (a low release over one bin can swing the forearm over the next)."""
+        q, _ = self.planner.carry_goal(point)
+        return q is not None and self.cell.arm_clearance(q) >= RELEASE_CLEARANCE_M
+
+    @staticmethod
+    def _reachable_place(fill, footprint: float, height: float, hang: float, reachable, fallback):
+        """(place, TCP release point (3,)): the pattern's best place whose release ``reachable``
+        accepts, trying the PLACES_TRIED best at the release height, then RELEASE_RAISE_M higher
+        each time up to ``fallback``'s height (the bin's default release point, over its centre),
+        then ``fallback`` itself (the model still counts the best place); None when the bin has no
+        room."""
+        places = list(itertools.islice(fill.plans(footprint, height), PLACES_TRIED))
+        if not places:
+            return None
+        if reachable is None:
+            return places[0], np.array([*places[0].xy, places[0].release_z + hang])
+        raise_to = float(fallback[2]) - hang
+        for k in itertools.count():
+            lifted = [p.release_z + k * RELEASE_RAISE_M for p in places]
+            if k and min(lifted) > raise_to:
+                break
+            for placement, z in zip(places, lifted):
+                point = np.array([*placement.xy, min(z, raise_to) + hang])
+                if reachable(point):
+                    return placement, point
+        return places[0], np.asarray(fallback, dtype=float)
+
+    def _bin_usable(self, name: str) -> bool:
+        """Ready and not waiting for its change; a bin back from a change starts empty."""
+        if name in self.changing:
+            if not self.cell.bin_ready(name):
+                return False
+            self.changing.discard(name)
+            self.fills[name].reset()
+        return self.cell.bin_ready(name)
+
+    def _change_bin(self, name: str) -> None:
+        self.cell.request_bin_change(name)
+        self.changing.add(name)
 
 
 class StopAndGoController(LineController):
@@ -182,6 +258,7 @@ class StopAndGoController(LineController):
             track.state = "done"
             self.tracks.close_duplicates(track)
             cell.belt_start()  # the zone is clear once the object is up
+            self.released_grasp = track.grasp
             self._place(att, mark)
         self.finish(att, start_wall, phases)
 
@@ -229,7 +306,8 @@ class StopAndGoController(LineController):
         arm = cell.arm
         self.log.phase = f"carry to bin {att.class_name}"
         t = cell.time_s
-        q_drop, reason = self.planner.carry_goal(self.drop_point(att.class_name))
+        drop = self.drop_point(att.class_name, self.released_grasp, self._can_release_at)
+        q_drop, reason = self.planner.carry_goal(drop)
         move = arm.follow(self.planner.carry_path(arm.target, q_drop), settle=False) if q_drop is not None else None
         self._come_to_rest()
         t = mark("carry", t)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from pipelines.metrics import Attempt, PickRecord, episode_totals, pick_dict, write_json
+from pipelines.metrics import Attempt, PickRecord, episode_totals, pick_dict, process_rss_mb, windows, write_json
 
 
 def output_paths(scenario, seed: int, out_dir: Path, video: bool) -> dict[str, str]:
@@ -45,6 +45,8 @@ class EpisodeRecorder:
         self.wall_start = time.perf_counter()
         self.start_step = 0
         self.calibration_report: dict = {}
+        self.bin_wait_s = 0.0  # the controller's waits for a bin to be ready
+        self.rss_start_mb = float("nan")  # at the first attempt (the detector loaded and run)
 
     def open_video(self, classes: tuple[str, ...], time_step_s: float) -> None:
         from pipelines.video import EpisodeVideo
@@ -112,6 +114,9 @@ class EpisodeRecorder:
             for k, v in att.phases_s_sim.items():
                 rec.phases_s_sim[k] = rec.phases_s_sim.get(k, 0.0) + v
             rec.grasp_error_m = aim_error_m if att.closed else float("nan")
+            rec.rss_mb = process_rss_mb()
+            if not self.attempts[:-1]:
+                self.rss_start_mb = rec.rss_mb
             if att.result == "released":
                 rec.released_s_sim = att.released_s_sim
                 line.score_placement(rec, body)
@@ -149,6 +154,11 @@ class EpisodeRecorder:
             "belt_mode": self.belt_mode,
             "belt_stops": line.belt_stops if line is not None else 0,
             **totals,
+            "bin_changes": len(line.bin_changes) if line is not None else 0,
+            "bin_wait_s": self.bin_wait_s,
+            "bin_change_log": list(line.bin_changes) if line is not None else [],
+            "windows": windows(self.picks),
+            "rss_start_mb": self.rss_start_mb, "rss_end_mb": process_rss_mb(),
             "success": {"met": bool(met), "min_placed_correct_rate": s.min_placed_correct_rate,
                         "max_mean_cycle_s_sim": s.max_mean_cycle_s_sim, "max_missed": s.max_missed},
             "calibration": self.calibration_report,

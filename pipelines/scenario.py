@@ -4,13 +4,13 @@ A scenario is a TOML file (scenarios/NAME.toml, or any path) with the tables bel
 optional and defaults to the default cell. Unknown keys, wrong types and out-of-range values
 raise ValueError naming the key (``belt.speed_mps``), the value and the valid choices.
 
-    name, description, detector ("oracle" | "maskrcnn"), time_limit_s (simulated)
+    name, description, detector ("oracle" | "maskrcnn"), time_limit_s (simulated), duration_s
     [robot]        model, speed_fraction
     [camera]       eye_m, target_m, fovy_deg, width_px, height_px, depth_noise_m_at_1m, rgb_noise_std, renderer
     [belt]         speed_mps, mode ("tracking" | "stop-and-go"), encoder_noise_m, pick_offset_m, centre_xy_m,
                    top_height_m
     [objects]      count, classes, spacing_m, lateral_jitter_m
-    [bins]         classes (one bin each, in angle order), angles_deg, radius_m, height_m
+    [bins]         classes (in angle order), angles_deg, radius_m, height_m, per_class, changeover_s, capacity
     [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
     [grasp]        approach_height_m, lift_height_m, descend_speed_mps, force_n, retries, fingertip_clearance_m
     [video]        every_steps, width_px, height_px
@@ -46,6 +46,8 @@ SCENARIO_DIR = REPO_ROOT / "scenarios"
 DETECTORS = ("oracle", "maskrcnn")
 BELT_MODES = ("tracking", "stop-and-go")
 TIME_LIMIT_TAIL_S = 30.0  # after the last object is fed, time for it to be picked
+MAX_TIME_LIMIT_S = 36000.0  # ten simulated hours
+MAX_OBJECTS = 20000  # objects in one episode (an hour at the default feed is about 1,260)
 CALIBRATION_MODES = ("sim", "file")
 
 
@@ -115,7 +117,7 @@ class ObjectsSpec:
     lateral_jitter_m: float = 0.08
 
     def check(self, p: str) -> None:
-        check_range(f"{p}.count", self.count, 1, 1000)
+        check_range(f"{p}.count", self.count, 1, MAX_OBJECTS)
         if not self.classes:
             fail(f"{p}.classes", list(self.classes), f"at least one of {', '.join(OBJECT_CLASSES)}")
         for name in self.classes:
@@ -126,18 +128,27 @@ class ObjectsSpec:
 
 @dataclass(frozen=True)
 class BinsSpec:
-    """One bin per class (bin i collects classes[i]) on an arc of ``radius_m`` around joint 1 at
-    ``angles_deg``, ``height_m`` tall [m]. Empty classes: the objects' classes, in their order."""
+    """``per_class`` bins per class on an arc of ``radius_m`` around joint 1 at ``angles_deg``
+    (the first bin of every class in ``classes`` order, then the second of every class),
+    ``height_m`` tall [m]. Empty classes: the objects' classes, in their order. A bin the
+    controller counts full is changed: an empty one stands in its place ``changeover_s`` [s] after
+    the request. ``capacity``: the most objects the controller puts in one bin (0: as many as its
+    fill pattern holds, pipelines/bin_fill.py)."""
 
     classes: tuple[str, ...] = ()
     angles_deg: tuple[float, ...] = (125.0, 235.0, 160.0, 200.0, 270.0, 90.0)
     radius_m: float = 1.45
     height_m: float = BinLayout.size_m[2]
+    per_class: int = 1
+    changeover_s: float = BinLayout.changeover_s
+    capacity: int = 0
 
     def check(self, p: str) -> None:
-        """Class names here; ranges and distinct names: BinLayout and CellConfig (app.sim.config)."""
+        """Class names and the capacity here; ranges and distinct names: BinLayout and CellConfig
+        (app.sim.config)."""
         for name in self.classes:
             check_in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+        check_range(f"{p}.capacity", self.capacity, 0, 10000)
 
 
 @dataclass(frozen=True)
@@ -234,6 +245,7 @@ class Scenario:
     description: str = ""
     detector: str = "oracle"
     time_limit_s: float = 120.0
+    duration_s: float = 0.0
     robot: RobotSpec = field(default_factory=RobotSpec)
     camera: CameraSpec = field(default_factory=CameraSpec)
     belt: BeltSpec = field(default_factory=BeltSpec)
@@ -247,13 +259,16 @@ class Scenario:
 
     def check(self, p: str = "") -> None:
         check_in("detector", self.detector, DETECTORS)
-        check_range("time_limit_s", self.time_limit_s, 1.0, 36000.0)
+        check_range("time_limit_s", self.time_limit_s, 1.0, MAX_TIME_LIMIT_S)
+        if self.duration_s != 0.0:
+            check_range("duration_s", self.duration_s, 1.0, MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S)
         classes = self.bin_classes
         missing = [c for c in self.objects.classes if c not in classes]
         if missing:
             fail("bins.classes", list(classes), f"a bin for every object class (missing {', '.join(missing)})")
-        if len(classes) > len(self.bins.angles_deg):
-            fail("bins.angles_deg", list(self.bins.angles_deg), f"at least {len(classes)} angles (one per bin)")
+        bins = len(classes) * self.bins.per_class
+        if bins > len(self.bins.angles_deg):
+            fail("bins.angles_deg", list(self.bins.angles_deg), f"at least {bins} angles (one per bin)")
         try:
             self.__dict__["cell"] = _cell_config(self)
         except ValueError as exc:  # the cell's own checks, reported under the scenario's key
@@ -277,8 +292,21 @@ class Scenario:
         cycle (a stopping belt), whichever is longer, plus TIME_LIMIT_TAIL_S."""
         feed_s = (BeltConfig.length_m / 2 + count * self.objects.spacing_m) / self.belt.speed_mps
         picks_s = count * self.success.max_mean_cycle_s_sim
-        limit = min(max(feed_s, picks_s) + TIME_LIMIT_TAIL_S, 36000.0)
+        limit = min(max(feed_s, picks_s) + TIME_LIMIT_TAIL_S, MAX_TIME_LIMIT_S)
         return self.replace(objects={"count": count}, time_limit_s=max(self.time_limit_s, limit))
+
+    def with_duration(self, duration_s: float) -> Scenario:
+        """A copy that feeds objects at the scenario's arrival rate (one every ``objects.spacing_m``
+        of belt travel) for ``duration_s`` simulated seconds, then allows TIME_LIMIT_TAIL_S for the
+        last ones to be picked: ``objects.count`` is the number fed in that time."""
+        if not (isinstance(duration_s, (int, float)) and 1.0 <= duration_s <= MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S):
+            fail("duration_s", duration_s, f"a number of simulated seconds in [1, {MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S:g}]")
+        travel_m = duration_s * self.belt.speed_mps - BeltConfig.length_m / 2
+        count = max(1, int(travel_m // self.objects.spacing_m))
+        if count > MAX_OBJECTS:
+            fail("duration_s", duration_s, f"at most {MAX_OBJECTS} objects fed (this one feeds {count})")
+        return self.replace(objects={"count": count}, duration_s=float(duration_s),
+                            time_limit_s=float(duration_s) + TIME_LIMIT_TAIL_S)
 
     def replace(self, **sections) -> Scenario:
         """A copy with top-level fields or whole sections replaced (``objects={"count": 2}``
@@ -298,7 +326,8 @@ def _cell_config(s: Scenario) -> CellConfig:
                         top_height_m=s.belt.top_height_m),
         camera=CameraConfig(**dataclasses.asdict(s.camera)),
         bins=BinLayout(radius_m=s.bins.radius_m, angles_deg=s.bins.angles_deg,
-                       size_m=(*BinLayout.size_m[:2], s.bins.height_m)),
+                       size_m=(*BinLayout.size_m[:2], s.bins.height_m), per_class=s.bins.per_class,
+                       changeover_s=float(s.bins.changeover_s)),
         classes=s.bin_classes,
         arm=ArmConfig(speed_fraction=s.robot.speed_fraction),
         gripper=GripperConfig(force_n=s.grasp.force_n),
@@ -312,7 +341,8 @@ _CELL_KEYS = {
     **{f"CameraConfig.{f.name}": f"camera.{f.name}" for f in dataclasses.fields(CameraSpec)},
     **{f"BeltConfig.{f.name}": f"belt.{f.name}" for f in dataclasses.fields(BeltSpec)},
     "BinLayout.radius_m": "bins.radius_m", "BinLayout.angles_deg": "bins.angles_deg",
-    "BinLayout.size_m": "bins.height_m", "CellConfig.classes": "bins.classes", "GripperConfig.force_n": "grasp.force_n",
+    "BinLayout.size_m": "bins.height_m", "BinLayout.per_class": "bins.per_class",
+    "BinLayout.changeover_s": "bins.changeover_s", "CellConfig.classes": "bins.classes", "GripperConfig.force_n": "grasp.force_n",
 }
 
 
@@ -361,6 +391,7 @@ def load_scenario(name_or_file: str | Path = "default") -> Scenario:
         raise ValueError(f"scenario {path}: not valid TOML ({exc})") from exc
     data.setdefault("name", path.stem)
     try:
-        return from_dict(data, source=str(path))
+        scenario = from_dict(data, source=str(path))
+        return scenario.with_duration(scenario.duration_s) if scenario.duration_s else scenario
     except ValueError as exc:
         raise ValueError(f"scenario {path.name}: {exc}") from exc

@@ -242,7 +242,7 @@ class TrackingController(LineController):
         cell = self.cell
         t = cell.time_s
         self.log.phase = f"carry to bin {att.class_name}"
-        drop = self.drop_point(att.class_name)
+        drop = self.drop_point(att.class_name, self.released_grasp, self._can_release_at)
         q_drop, reason = self.planner.carry_goal(drop)
         if q_drop is None:  # not from here: stop, back over the pick line at this height, and again from there
             self._stop()

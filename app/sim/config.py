@@ -185,13 +185,17 @@ class BinLayout:
     """One open-top bin per object class on an arc around joint 1 (within the arm's reach).
 
     radius_m: bin centres' distance from joint 1's axis; angles_deg: one angle per bin (0 = +x),
-    used in class order; size_m: outer x, y, height; wall_m: wall thickness.
+    used in class order (with ``per_class`` > 1, the first bin of every class, then the second of
+    every class, ...); size_m: outer x, y, height; wall_m: wall thickness; per_class: bins per
+    class; changeover_s: how long a bin change takes, from the request to an empty bin in place [s].
     """
 
     radius_m: float = 1.45
     angles_deg: tuple[float, ...] = (125.0, 160.0, 200.0, 235.0, 270.0, 90.0)
     size_m: tuple[float, float, float] = (0.5, 0.5, 0.3)
     wall_m: float = 0.02
+    per_class: int = 1
+    changeover_s: float = 30.0
 
     def __post_init__(self):
         c = "BinLayout"
@@ -204,6 +208,9 @@ class BinLayout:
             _positive(c, "size_m", v)
         _range(c, "size_m", self.size_m[2], 0.05, 1.0)  # the height
         _positive(c, "wall_m", self.wall_m)
+        _check(c, "per_class", self.per_class, isinstance(self.per_class, int) and 1 <= self.per_class <= 3,
+               "an integer in 1..3")
+        _range(c, "changeover_s", self.changeover_s, 0.0, 3600.0)
 
 
 @dataclass(frozen=True)
@@ -320,5 +327,6 @@ class CellConfig:
         _check(c, "arm.home_q", self.arm.home_q, len(self.arm.home_q) == profile.dof,
                f"{profile.dof} joint angles [rad], one per axis of {profile.model}")
         if self.bins is not None:
-            _check(c, "classes", self.classes, len(self.classes) <= len(self.bins.angles_deg),
-                   f"at most {len(self.bins.angles_deg)} classes (one bin angle each in BinLayout.angles_deg)")
+            n = len(self.bins.angles_deg) // self.bins.per_class
+            _check(c, "classes", self.classes, len(self.classes) <= n,
+                   f"at most {n} classes ({self.bins.per_class} bin angle(s) each in BinLayout.angles_deg)")

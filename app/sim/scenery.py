@@ -23,13 +23,16 @@ DROP_CLEARANCE_M = 0.25  # the drop point sits this far above a bin's rim
 @dataclass(frozen=True)
 class Bin:
     """An open-top bin: body id, the class it collects, its floor-plan centre and rim height [m],
-    inner size (x, y) [m], and the point above it to release objects at."""
+    inner size (x, y) [m], floor height [m], its name (the class, then "-2", "-3" for a class'
+    further bins), and the point above it to release objects at."""
 
     body: int
     class_name: str
     centre_xy_m: tuple[float, float]
     rim_height_m: float
     inner_size_m: tuple[float, float]
+    floor_height_m: float = 0.0
+    name: str = ""
 
     @property
     def drop_point(self) -> np.ndarray:
@@ -55,10 +58,15 @@ def build_floor(sim: BulletClient) -> int:
     return floor
 
 
+def bin_name(class_name: str, copy: int) -> str:
+    """The name of a class' bin number ``copy`` (0: the class' name itself, then "-2", "-3")."""
+    return class_name if copy == 0 else f"{class_name}-{copy + 1}"
+
+
 def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str,
-              joint1_xy_m: tuple[float, float] = JOINT1_XY_M) -> Bin:
+              joint1_xy_m: tuple[float, float] = JOINT1_XY_M, name: str = "") -> Bin:
     """Bin ``index`` of the layout (its angle around the arm's joint 1 at ``joint1_xy_m`` [m],
-    default the IRB 4600's), collecting ``class_name``."""
+    default the IRB 4600's), collecting ``class_name``, called ``name`` (default the class')."""
     p = sim.p
     sx, sy, h = layout.size_m
     w = layout.wall_m
@@ -82,7 +90,7 @@ def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str,
         linkOrientations=[[0, 0, 0, 1]] * len(walls), linkInertialFramePositions=[[0, 0, 0]] * len(walls),
         linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(walls), linkParentIndices=[0] * len(walls),
         linkJointTypes=[p.JOINT_FIXED] * len(walls), linkJointAxis=[[0, 0, 1]] * len(walls), physicsClientId=sim.id)
-    return Bin(body, class_name, (cx, cy), h, (sx - 2 * w, sy - 2 * w))
+    return Bin(body, class_name, (cx, cy), h, (sx - 2 * w, sy - 2 * w), w, name or class_name)
 
 
 def build_camera_mast(sim: BulletClient, T_base_cam: np.ndarray) -> int:

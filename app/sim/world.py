@@ -32,7 +32,7 @@ from app.sim.config import CellConfig
 from app.sim.conveyor import Conveyor
 from app.sim.gripper import Gripper
 from app.sim.objects import SpawnedObject, create_body, draw_instance, object_class
-from app.sim.scenery import Bin, build_bin, build_camera_mast, build_floor
+from app.sim.scenery import Bin, bin_name, build_bin, build_camera_mast, build_floor
 from app.sim.sphere_tool import SphereTool
 
 FRICTION_ERP = 0.8
@@ -98,8 +98,10 @@ class World:
         self.conveyor = Conveyor(sim, c.belt) if c.belt is not None else None
         self.bins: dict[str, Bin] = {}
         if c.bins is not None:
-            for i, name in enumerate(c.classes):
-                self.bins[name] = build_bin(sim, c.bins, i, name, profile.joint1_xy_m)
+            for i in range(len(c.classes) * c.bins.per_class):
+                copy, class_name = divmod(i, len(c.classes))
+                name = bin_name(c.classes[class_name], copy)
+                self.bins[name] = build_bin(sim, c.bins, i, c.classes[class_name], profile.joint1_xy_m, name)
         self.camera = RGBDCamera(sim, c.camera, self.renderer, self.rng)
         self.mast = build_camera_mast(sim, self.camera.T_base_cam)
         self.sphere_tool = None
