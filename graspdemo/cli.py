@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "graspdemo.commands.dataset",
     "graspdemo.commands.run",
     "graspdemo.commands.throughput",
+    "graspdemo.commands.soak",
 )
 
 

@@ -35,3 +35,13 @@ def test_full_bins_are_changed_and_their_objects_stay_counted(tmp_path):
     assert len(placed_in) >= 3  # the second bins were used
     assert m["windows"][0]["fed"] == m["objects"] and m["windows"][0]["placed_correct_rate"] == 1.0
     assert m["rss_end_mb"] > 0 and m["rss_start_mb"] > 0
+
+
+def test_soak_records_memory_per_episode_and_compares_with_a_fresh_process(tmp_path):
+    from pipelines.soak import soak
+
+    s = load_scenario("default").replace(detector="oracle").with_objects(1)
+    result = soak(s, episodes=2, out_dir=tmp_path)
+    assert len(result["rss_mb"]) == 3 and all(v > 0 for v in result["rss_mb"])
+    assert result["last_episode_identical_to_fresh_process"] is True
+    assert (tmp_path / "default_soak.json").is_file()
