@@ -58,10 +58,11 @@ def belt_pick_point(cell) -> np.ndarray:
                      belt.centre_xy_m[1] + belt.pick_offset_m * np.sin(yaw), belt.top_height_m])
 
 
-def check_sees_point(T_base_cam: np.ndarray, camera, point, label: str, what: str = "the belt's pick point") -> None:
-    """ValueError starting with ``label`` unless ``point`` (3,) [m, base frame] projects, with the
-    intrinsics of ``camera`` (app.sim.config.CameraConfig) and the pose T_base_cam, inside the
-    image and between the near and far planes."""
+def check_sees_point(T_base_cam: np.ndarray, camera, point, label: str, whose: str = "the calibrated camera") -> None:
+    """ValueError starting with ``label`` unless ``point`` (3,) [m, base frame], the belt's pick
+    point, projects, with the intrinsics of ``camera`` (app.sim.config.CameraConfig) and the pose
+    T_base_cam, inside the image and between the near and far planes. ``whose`` names the pose in
+    the message."""
     W, H = camera.width_px, camera.height_px
     K = pinhole.intrinsics(W, H, camera.fovy_deg)
     point = np.asarray(point, dtype=float)
@@ -72,9 +73,9 @@ def check_sees_point(T_base_cam: np.ndarray, camera, point, label: str, what: st
         return
     xyz = ", ".join(f"{c:.3g}" for c in point)
     where = (f"behind the camera (depth {z:.3g} m)" if z <= 0 else f"at pixel ({u:.4g}, {v:.4g}), depth {z:.4g} m")
-    raise ValueError(f"{label}: the calibrated camera does not see the pick zone: {what} ({xyz}) m lands {where}; "
+    raise ValueError(f"{label}: {whose} does not see the pick zone: the belt's pick point ({xyz}) m lands {where}; "
                      f"expected inside the {W}x{H} image, {camera.near_m:g} to {camera.far_m:g} m in front of the "
-                     "camera (is this a calibration of this cell's camera, in metres?)")
+                     "camera")
 
 
 def read_checked_calibration(path, *, camera=None, cell=None, option: str | None = None):
@@ -99,8 +100,22 @@ def read_checked_calibration(path, *, camera=None, cell=None, option: str | None
         from app.sim.config import CellConfig
 
         cell = CellConfig()
-    check_sees_point(record.T_base_cam, camera or cell.camera, belt_pick_point(cell), label)
+    check_sees_point(record.T_base_cam, camera or cell.camera, belt_pick_point(cell), label,
+                     "the calibrated camera (is this a calibration of this cell's camera, in metres?)")
     return record, [w.message for w in report.warnings]
+
+
+def check_cell_camera(cell, label: str) -> None:
+    """ValueError starting with ``label`` unless the cell's camera has a pose (eye and target
+    apart, up not along the view) from which it sees the belt's pick point."""
+    c = cell.camera
+    try:
+        T_base_cam = pinhole.look_at(c.eye_m, c.target_m, c.up)
+    except ValueError as exc:
+        raise ValueError(f"{label}: camera.eye_m {list(c.eye_m)}, camera.target_m {list(c.target_m)}: "
+                         f"{str(exc).removeprefix('look_at: ')}") from None
+    check_sees_point(T_base_cam, c, belt_pick_point(cell), label,
+                     f"the camera at camera.eye_m {list(c.eye_m)} looking at camera.target_m {list(c.target_m)}")
 
 
 def extrinsic_errors(T_base_cam: np.ndarray, T_base_cam_true: np.ndarray) -> dict:

@@ -110,8 +110,8 @@ def run_dataset(args) -> int:
 
 
 def check_eval_grasp_args(args) -> None:
-    """The options of `eval-grasp`, before any model is loaded or frame rendered; the calibration
-    file's sanity warnings go to stderr."""
+    """The options of `eval-grasp`, before any model is loaded or frame rendered (the weights file is
+    checked as it loads, first); the calibration file's sanity warnings go to stderr."""
     if args.objects < 1:
         raise ValueError(f"--objects: got {args.objects}; expected an integer >= 1")
     if args.calibration_poses < 4:
@@ -120,8 +120,6 @@ def check_eval_grasp_args(args) -> None:
         raise ValueError(f"--depth-noise-mm: got {args.depth_noise_mm:g}; expected a finite number >= 0")
     if args.seed < 0:
         raise ValueError(f"--seed: got {args.seed}; expected an integer >= 0")
-    if args.weights is not None and not Path(args.weights).is_file():
-        raise ValueError(f"--weights {args.weights}: no such file; expected the detector's weights")
     if args.calibration is not None:
         from pipelines.cell_setup import read_checked_calibration
 

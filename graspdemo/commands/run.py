@@ -104,6 +104,9 @@ def scenario_for(args):
             raise ValueError(f"--duration-s {args.duration_s:g}: {exc}") from None
     if args.belt_mode is not None:
         scenario = scenario.replace(belt={"mode": args.belt_mode})
+    from pipelines.cell_setup import check_cell_camera
+
+    check_cell_camera(scenario.cell, f"--scenario {args.scenario}")
     return scenario
 
 
