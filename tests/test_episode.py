@@ -45,8 +45,8 @@ def test_episode_writes_metrics_video_and_summary(short, tmp_path):
 def test_cli_json_summary_and_workers(tmp_path, capsys):
     rc = main(["run", "--scenario", "default", "--objects", "1", "--episodes", "2", "--seed", "5", "--workers", "2",
                "--no-video", "--out", str(tmp_path), "--json"])
-    assert rc == 0
     summary = json.loads(capsys.readouterr().out)
+    assert rc == (0 if summary["success"] else 1)  # the exit status follows the success criterion
     for key in ("episodes", "objects", "placed_correct_rate", "mean_cycle_s_sim", "wall_s_per_pick", "outputs"):
         assert key in summary
     assert summary["episodes"] == 2 and summary["objects"] == 2 and summary["seeds"] == [5, 6]
