@@ -40,7 +40,7 @@ class Interrupted(BaseException):
         self.signal = name
 
 
-_state = {"signal": None, "at": 0.0, "deferred": 0, "program": "graspdemo"}
+_state = {"signal": None, "at": 0.0, "deferred": 0, "program": "graspdemo", "installed": False}
 
 
 def requested() -> str | None:
@@ -81,7 +81,7 @@ def handling(program: str):
         yield
         return
     previous = {s: signal.getsignal(s) for s in SIGNALS}
-    _state.update(signal=None, deferred=0, program=program)
+    _state.update(signal=None, deferred=0, program=program, installed=True)
     for s in SIGNALS:
         signal.signal(s, _handle)
     try:
@@ -89,7 +89,22 @@ def handling(program: str):
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-        _state.update(signal=None, deferred=0)
+        _state.update(signal=None, deferred=0, installed=False)
+
+
+def reinstall() -> None:
+    """Set this module's handlers again, after a library replaced them (``ray.init`` sets its own
+    SIGTERM handler, which calls ``sys.exit(15)``); nothing outside :func:`handling`."""
+    if _state["installed"]:
+        for s in SIGNALS:
+            signal.signal(s, _handle)
+
+
+def note(name: str) -> None:
+    """Record signal ``name`` as received, as the handler does inside a :func:`deferred` block (for a
+    signal that a library's own handler caught first)."""
+    if _state["signal"] is None:
+        _state.update(signal=name, at=time.monotonic())
 
 
 @contextmanager

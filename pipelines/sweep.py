@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 import socket
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from pipelines.metrics import merge, write_json
 from pipelines.scenario import Scenario
 
 RAY_CONNECT_TIMEOUT_S = 5.0
+RAY_POLL_S = 0.2  # how often the wait for Ray tasks looks for an interrupt [s]
 _RAY_EXPECTED = ("expected no value or 'local' (a private Ray instance on this machine), 'auto' (the cluster "
                  "`ray start` runs on this machine), HOST:PORT of a head node (GCS, 6379 by default) or "
                  "ray://HOST:PORT (Ray Client, 10001 by default)")
@@ -136,40 +138,57 @@ def check_ray_address(address: str) -> None:
 
 def _run_on_ray(jobs: list[tuple], address: str, workers: int, keep) -> None:
     """One Ray task (1 CPU) per job; ``keep(metrics)`` as each returns, in the order they finish.
-    A failed episode or an interrupt cancels the tasks not returned yet; a Ray instance started
-    here is shut down in every case."""
+    A failed episode or an interrupt (seen within RAY_POLL_S, or once Ray has started) cancels the
+    tasks not returned yet; a Ray instance started here is shut down in every case."""
     check_ray_address(address)
     import ray
 
     started = not ray.is_initialized()  # a caller's own Ray session is used as it is, and left open
     pending = []
-    try:
-        if started:
-            _ray_init(ray, address, workers)
-        # Same absolute paths on every node: one folder on a shared file system, else each node's own disk.
-        jobs = [(scenario, seed, str(Path(out_dir).resolve()), video, detector_kind,
-                 calibration_file and str(Path(calibration_file).resolve()))
-                for scenario, seed, out_dir, video, detector_kind, calibration_file in jobs]
-        remote_one = ray.remote(num_cpus=1)(_one)
-        pending = [remote_one.remote(job) for job in jobs]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            keep(ray.get(done[0]))
-    finally:
-        for ref in pending:  # do not leave the rest running on a cluster
-            ray.cancel(ref)
-        if started:
-            ray.shutdown()
+    # Ray's own calls check for signals and cannot pass an exception raised by a handler on, so a
+    # signal here only sets interrupts' flag, which the loop polls every RAY_POLL_S.
+    with interrupts.deferred():
+        try:
+            if started and not interrupts.requested():
+                _ray_init(ray, address, workers)
+            if not interrupts.requested():
+                pending = _submit(ray, jobs)
+            while pending and not interrupts.requested():
+                done, pending = ray.wait(pending, num_returns=1, timeout=RAY_POLL_S)
+                if done:
+                    keep(ray.get(done[0]))
+        finally:
+            for ref in pending:  # do not leave the rest running on a cluster
+                ray.cancel(ref)
+            if started:
+                ray.shutdown()
+
+
+def _submit(ray, jobs: list[tuple]) -> list:
+    """One Ray task per job, with the same absolute paths on every node (one folder on a shared
+    file system, else each node's own disk); returns their object refs."""
+    jobs = [(scenario, seed, str(Path(out_dir).resolve()), video, detector_kind,
+             calibration_file and str(Path(calibration_file).resolve()))
+            for scenario, seed, out_dir, video, detector_kind, calibration_file in jobs]
+    remote_one = ray.remote(num_cpus=1)(_one)
+    return [remote_one.remote(job) for job in jobs]
 
 
 def _ray_init(ray, address: str, workers: int) -> None:
-    """Start a private instance ("local") or connect; ValueError naming --ray when that fails."""
+    """Start a private instance ("local") or connect; ValueError naming --ray when that fails.
+
+    ``ray.init`` replaces the SIGTERM handler with one that calls ``sys.exit(15)``: such an exit
+    counts as a SIGTERM for pipelines.interrupts, whose handlers are set again afterwards."""
     quiet = {"logging_level": logging.ERROR, "log_to_driver": False}
     try:
         if address == "local":
             ray.init(address="local", num_cpus=workers if workers > 1 else None, include_dashboard=False, **quiet)
         else:
             ray.init(address=address, **quiet)
+    except SystemExit as exc:
+        if exc.code != signal.SIGTERM:
+            raise
+        interrupts.note("SIGTERM")
     except (ConnectionError, RuntimeError) as exc:
         hint = ""
         if address not in ("auto", "local") and "RAY_AUTH_MODE" not in os.environ:
@@ -178,3 +197,5 @@ def _ray_init(ray, address: str, workers: int) -> None:
                     "and its token here (~/.ray/auth_token or RAY_AUTH_TOKEN)")
         raise ValueError(f"--ray: cannot connect to a Ray cluster at {address!r} ({exc}); "
                          f"{_RAY_EXPECTED}{hint}") from None
+    finally:
+        interrupts.reinstall()
