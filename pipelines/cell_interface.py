@@ -49,8 +49,8 @@ class BeltGeometry:
 @dataclass(frozen=True)
 class BinGeometry:
     """Where a bin is (configured): its name, the class it collects, floor-plan centre (2,) [m],
-    floor and rim heights [m], inner size (x, y) [m] (axis-aligned), and the point above it where
-    the carry ends by default (3,) [m]."""
+    floor and rim heights [m], inner size (x, y) [m] (axis-aligned), the point above it where the
+    carry ends by default (3,) [m], and its wall thickness [m]."""
 
     name: str
     class_name: str
@@ -59,6 +59,19 @@ class BinGeometry:
     rim_z: float
     inner_size: tuple[float, float]
     drop_point: np.ndarray
+    wall_m: float
+
+    def wall_in_the_way(self, xy, radius_m: float, bottom_z: float, clearance_m: float) -> bool:
+        """Whether an object of horizontal ``radius_m`` at ``xy`` (2,) with its bottom at
+        ``bottom_z`` [m] would touch this bin's walls: over them (not wholly inside the walls)
+        and less than ``clearance_m`` above the rim."""
+        if bottom_z >= self.rim_z + clearance_m:
+            return False
+        d = np.abs(np.asarray(xy, dtype=float) - self.centre_xy)
+        inner = np.asarray(self.inner_size) / 2
+        outside = np.any(d > inner + self.wall_m + radius_m)
+        inside = np.all(d + radius_m <= inner)
+        return bool(not outside and not inside)
 
 
 @dataclass(frozen=True)
@@ -112,7 +125,7 @@ class CellInterface:
         self.belt = BeltGeometry(c.pick_point.copy(), c.direction.copy(), c.lateral.copy(), c.config.width_m,
                                  c.config.length_m, c.config.pick_offset_m, c.config.speed_mps)
         self.bins = {name: BinGeometry(name, b.class_name, np.array(b.centre_xy_m), b.floor_height_m, b.rim_height_m,
-                                       tuple(b.inner_size_m), b.drop_point) for name, b in world.bins.items()}
+                                       tuple(b.inner_size_m), b.drop_point, b.wall_m) for name, b in world.bins.items()}
         self.belt_top_z = float(c.pick_point[2])
         self.far_m = world.camera.config.far_m
 

@@ -62,8 +62,9 @@ class Attempt:
     track: the controller's track id; class_name/score: what the detector said; result:
     "released" (over the bin of ``class_name``), "empty" (the fingers closed on nothing),
     "lost" (the object left the fingers before the bin) or "unreachable" (no motion to it);
-    reason: why not released. body/true_class: the scorer's ground truth (the object between the
-    fingers when they closed, else the one nearest to where they closed; -1: none).
+    reason: why not released; target_bin: the bin the carry went to. body/true_class: the
+    scorer's ground truth (the object between the fingers when they closed, else the one nearest
+    to where they closed; -1: none).
     """
 
     index: int
@@ -83,6 +84,7 @@ class Attempt:
     cycle_s_wall: float = float("nan")
     phases_s_sim: dict = field(default_factory=dict)
     closed: bool = False
+    target_bin: str = ""
     body: int = -1
     true_class: str = ""
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import replace
 
 import numpy as np
 
@@ -46,6 +45,8 @@ REST_MAX_STEPS = 360  # 1.5 s: a wrist axis lagging its path may need that long
 PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
 RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
 RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
+WALL_CLEARANCE_M = 0.03  # the held object's bottom above a bin's walls while the carry passes over them
+WALL_CHECK_STRIDE = 4  # the carry path checked every this many physics steps
 BIN_WAIT_STEPS = 48  # with no bin ready, the arm holds the object and looks again after this many steps
 
 
@@ -130,12 +131,13 @@ class LineController:
             next(iter(bins.values())).class_name
         return [b.name for b in bins.values() if b.class_name == name]
 
-    def drop_point(self, class_name: str, grasp, reachable=None) -> np.ndarray:
-        """Where the TCP releases an object of the detected class held by ``grasp`` (the perceived
-        grasp it was picked with: its top, width and length): over the next place of the fill
-        pattern (pipelines/bin_fill.py) of the first bin of its class that is ready and has room,
-        as low as ``reachable(point)`` accepts (:meth:`_reachable_place`). A bin found full is
-        sent for a change; with none ready, the arm waits holding the object."""
+    def drop_point(self, class_name: str, grasp, check: bool = True) -> tuple[np.ndarray, str]:
+        """(TCP release point (3,) [m], bin name) for an object of the detected class held by
+        ``grasp`` (the perceived grasp it was picked with: its top, width and length): over the
+        next place of the fill pattern (pipelines/bin_fill.py) of the first bin of its class that
+        is ready and has room, as low as :meth:`_can_release_at` accepts (``check``; see
+        :meth:`_reachable_place`). A bin found full is sent for a change; with none ready, the arm
+        waits holding the object."""
         footprint = float(np.hypot(grasp.width_m, grasp.length_m))
         belt_top = self.cell.belt_top_z
         height = max(float(grasp.top_z_m) - belt_top, 0.0)
@@ -146,6 +148,8 @@ class LineController:
                 if not self._bin_usable(name):
                     continue
                 fill = self.fills[name]
+                reachable = (lambda point, b=self.cell.bins[name]: self._can_release_at(point, b, hang, footprint)) \
+                    if check else None
                 found = self._reachable_place(fill, footprint, height, hang, reachable, self.cell.bins[name].drop_point)
                 if found is None:
                     self._change_bin(name)
@@ -156,16 +160,32 @@ class LineController:
                     self._change_bin(name)
                 self.placed_in[name] = self.placed_in.get(name, 0) + 1
                 self.log.bin_wait_s += waited * self.cell.time_step_s
-                return point
+                return point, name
             self.log.phase = "wait for a bin"
             self.cell.wait(BIN_WAIT_STEPS)
             waited += BIN_WAIT_STEPS
 
-    def _can_release_at(self, point) -> bool:
+    def _can_release_at(self, point, bin_geometry, hang: float, footprint: float) -> bool:
         """Whether the carry reaches ``point`` with the arm RELEASE_CLEARANCE_M clear of the scenery
-        (a low release over one bin can swing the forearm over the next)."""
+        (a low release over one bin can swing the forearm over the next) and, along the path it
+        would take from here (:meth:`planned_carry`), the held object (``hang`` below the TCP,
+        ``footprint`` across) WALL_CLEARANCE_M above the bin's walls."""
         q, _ = self.planner.carry_goal(point)
-        return q is not None and self.cell.arm_clearance(q) >= RELEASE_CLEARANCE_M
+        if q is None or self.cell.arm_clearance(q) < RELEASE_CLEARANCE_M:
+            return False
+        path = self.planned_carry(q)
+        if path is None:
+            return True  # the carry plans its own way there (and is checked as before)
+        chain = self.cell.chain
+        for q_k in path.positions[::WALL_CHECK_STRIDE]:
+            tcp = chain.forward(q_k)[:3, 3]
+            if bin_geometry.wall_in_the_way(tcp[:2], footprint / 2, tcp[2] - hang, WALL_CLEARANCE_M):
+                return False
+        return True
+
+    def planned_carry(self, q_drop):
+        """The joint path the carry would take from here to ``q_drop`` (None: not known here)."""
+        return None
 
     @staticmethod
     def _reachable_place(fill, footprint: float, height: float, hang: float, reachable, fallback):
@@ -301,12 +321,15 @@ class StopAndGoController(LineController):
             return False, f"lift: {move.reason}"
         return True, ""
 
+    def planned_carry(self, q_drop):
+        return self.planner.carry_path(self.cell.arm.target, q_drop)
+
     def _place(self, att: Attempt, mark) -> None:
         cell = self.cell
         arm = cell.arm
         self.log.phase = f"carry to bin {att.class_name}"
         t = cell.time_s
-        drop = self.drop_point(att.class_name, self.released_grasp, self._can_release_at)
+        drop, att.target_bin = self.drop_point(att.class_name, self.released_grasp)
         q_drop, reason = self.planner.carry_goal(drop)
         move = arm.follow(self.planner.carry_path(arm.target, q_drop), settle=False) if q_drop is not None else None
         self._come_to_rest()

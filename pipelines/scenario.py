@@ -13,7 +13,7 @@ raise ValueError naming the key (``belt.speed_mps``), the value and the valid ch
     [bins]         classes (in angle order), angles_deg, radius_m, height_m, per_class, changeover_s, capacity
     [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
     [grasp]        approach_height_m, lift_height_m, descend_speed_mps, force_n, retries, fingertip_clearance_m
-    [video]        every_steps, width_px, height_px
+    [video]        fps, width_px, height_px
     [faults]       spurious_detections_per_frame
     [success]      min_placed_correct_rate, max_mean_cycle_s_sim, max_missed
 
@@ -49,6 +49,7 @@ TIME_LIMIT_TAIL_S = 30.0  # after the last object is fed, time for it to be pick
 MAX_TIME_LIMIT_S = 36000.0  # ten simulated hours
 MAX_OBJECTS = 20000  # objects in one episode (an hour at the default feed is about 1,260)
 CALIBRATION_MODES = ("sim", "file")
+MAX_VIDEO_FPS = 60.0  # frames per simulated second (the physics runs at 240 steps per second)
 
 
 @dataclass(frozen=True)
@@ -196,19 +197,20 @@ class GraspSpec:
 
 @dataclass(frozen=True)
 class VideoSpec:
-    """A video frame every ``every_steps`` physics steps, each view ``width_px`` x ``height_px``."""
+    """The episode video: ``fps`` frames per simulated second, played back at that rate (real
+    time); each frame ``width_px`` x ``height_px`` (multiples of 16, H.264's macro blocks)."""
 
-    every_steps: int = 24
-    width_px: int = 320
-    height_px: int = 240
+    fps: float = 30.0
+    width_px: int = 1280
+    height_px: int = 720
 
     def check(self, p: str) -> None:
-        check_range(f"{p}.every_steps", self.every_steps, 1, 2400)
-        for name in ("width_px", "height_px"):
+        check_range(f"{p}.fps", self.fps, 1.0, MAX_VIDEO_FPS)
+        for name, lo, hi in (("width_px", 640, 1920), ("height_px", 352, 1088)):
             v = getattr(self, name)
-            check_range(f"{p}.{name}", v, 64, 1280)
             if v % 16:
                 fail(f"{p}.{name}", v, "a multiple of 16 (H.264 macro blocks)")
+            check_range(f"{p}.{name}", v, lo, hi)
 
 
 @dataclass(frozen=True)
@@ -300,7 +302,8 @@ class Scenario:
         of belt travel) for ``duration_s`` simulated seconds, then allows TIME_LIMIT_TAIL_S for the
         last ones to be picked: ``objects.count`` is the number fed in that time."""
         if not (isinstance(duration_s, (int, float)) and 1.0 <= duration_s <= MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S):
-            fail("duration_s", duration_s, f"a number of simulated seconds in [1, {MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S:g}]")
+            fail("duration_s", duration_s,
+                 f"a number of simulated seconds in [1, {MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S:g}]")
         travel_m = duration_s * self.belt.speed_mps - BeltConfig.length_m / 2
         count = max(1, int(travel_m // self.objects.spacing_m))
         if count > MAX_OBJECTS:
@@ -342,7 +345,8 @@ _CELL_KEYS = {
     **{f"BeltConfig.{f.name}": f"belt.{f.name}" for f in dataclasses.fields(BeltSpec)},
     "BinLayout.radius_m": "bins.radius_m", "BinLayout.angles_deg": "bins.angles_deg",
     "BinLayout.size_m": "bins.height_m", "BinLayout.per_class": "bins.per_class",
-    "BinLayout.changeover_s": "bins.changeover_s", "CellConfig.classes": "bins.classes", "GripperConfig.force_n": "grasp.force_n",
+    "BinLayout.changeover_s": "bins.changeover_s", "CellConfig.classes": "bins.classes",
+    "GripperConfig.force_n": "grasp.force_n",
 }
 
 

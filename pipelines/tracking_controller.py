@@ -242,7 +242,7 @@ class TrackingController(LineController):
         cell = self.cell
         t = cell.time_s
         self.log.phase = f"carry to bin {att.class_name}"
-        drop = self.drop_point(att.class_name, self.released_grasp, self._can_release_at)
+        drop, att.target_bin = self.drop_point(att.class_name, self.released_grasp)
         q_drop, reason = self.planner.carry_goal(drop)
         if q_drop is None:  # not from here: stop, back over the pick line at this height, and again from there
             self._stop()
@@ -271,6 +271,13 @@ class TrackingController(LineController):
         att.released_s_sim = cell.time_s
         phases["release"] = cell.time_s - t
         self.arm_in_view = False
+
+    def planned_carry(self, q_drop):
+        q, qd = self._state()
+        try:
+            return self._carry_path(q, qd, q_drop)
+        except MotionPlanningError:
+            return None
 
     def _stop(self) -> None:
         """Bring the moving arm to rest, about where a full stop ends."""

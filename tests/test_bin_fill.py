@@ -34,7 +34,8 @@ def test_equal_boxes_fill_the_floor_row_by_row_then_the_next_layer():
     assert rests == sorted(rests)  # never a layer before the one below is complete
     assert rests[:per_layer] == [0.0] * per_layer
     first_layer = np.array([p.xy for p in placed[:per_layer]])
-    assert np.min(np.abs(first_layer[:, None] - first_layer[None]).max(axis=2) + np.eye(per_layer)) >= side + GAP_M - 1e-9
+    apart = np.abs(first_layer[:, None] - first_layer[None]).max(axis=2) + np.eye(per_layer)
+    assert np.min(apart) >= side + GAP_M - 1e-9
 
 
 @settings(max_examples=60, deadline=None)

@@ -24,7 +24,7 @@ DROP_CLEARANCE_M = 0.25  # the drop point sits this far above a bin's rim
 class Bin:
     """An open-top bin: body id, the class it collects, its floor-plan centre and rim height [m],
     inner size (x, y) [m], floor height [m], its name (the class, then "-2", "-3" for a class'
-    further bins), and the point above it to release objects at."""
+    further bins), wall thickness [m], and the point above it to release objects at."""
 
     body: int
     class_name: str
@@ -33,6 +33,7 @@ class Bin:
     inner_size_m: tuple[float, float]
     floor_height_m: float = 0.0
     name: str = ""
+    wall_m: float = 0.0
 
     @property
     def drop_point(self) -> np.ndarray:
@@ -90,7 +91,7 @@ def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str,
         linkOrientations=[[0, 0, 0, 1]] * len(walls), linkInertialFramePositions=[[0, 0, 0]] * len(walls),
         linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(walls), linkParentIndices=[0] * len(walls),
         linkJointTypes=[p.JOINT_FIXED] * len(walls), linkJointAxis=[[0, 0, 1]] * len(walls), physicsClientId=sim.id)
-    return Bin(body, class_name, (cx, cy), h, (sx - 2 * w, sy - 2 * w), w, name or class_name)
+    return Bin(body, class_name, (cx, cy), h, (sx - 2 * w, sy - 2 * w), w, name or class_name, w)
 
 
 def build_camera_mast(sim: BulletClient, T_base_cam: np.ndarray) -> int:
