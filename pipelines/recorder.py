@@ -1,31 +1,110 @@
 """The episode's recorder: the metrics JSON (rewritten after every pick, so a partial run keeps
-what it finished), the video (a frame every ``video.every_steps`` physics steps) and the summary
-PNG at the end. It observes; it decides nothing.
+what it finished), the video (``video.fps`` frames per simulated second, pipelines/video.py), the
+Rerun recording (pipelines/rerun_log.py) and the summary PNG at the end. It observes; it decides
+nothing.
 
-Names carry the scenario and seed: ``<scenario>_seed<S>.json`` / ``.mp4`` / ``.png``.
+It sees what the controller sees through :meth:`EpisodeRecorder.watch` (each camera frame and its
+detections, with the calibrated extrinsics), the world after every physics step, the controller's
+attempts and the scorer's outcomes. Ground truth it reads (the camera's true pose, the arm's
+joints) goes into the recordings only.
+
+Names carry the scenario and seed: ``<scenario>_seed<S>.json`` / ``.mp4`` / ``.rrd`` / ``.png``.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipelines.metrics import Attempt, PickRecord, episode_totals, pick_dict, process_rss_mb, windows, write_json
+import numpy as np
+
+from pipelines.health_plot import WINDOWS_FOR_A_PLOT
+from pipelines.metrics import (
+    WINDOW_S,
+    Attempt,
+    PickRecord,
+    episode_totals,
+    pick_dict,
+    process_rss_mb,
+    windows,
+    write_json,
+)
+
+PANEL_ROWS = 24  # the video's panel lists the outcomes of the latest this many objects
 
 
-def output_paths(scenario, seed: int, out_dir: Path, video: bool) -> dict[str, str]:
+def output_paths(scenario, seed: int, out_dir: Path, video: bool, rerun: bool = False) -> dict[str, str]:
     stem = Path(out_dir) / f"{scenario.name}_seed{seed}"
     paths = {"metrics": f"{stem}.json", "summary_png": f"{stem}.png"}
     if video:
         paths["video"] = f"{stem}.mp4"
+    if rerun:
+        paths["rerun"] = f"{stem}.rrd"
+    if scenario.time_limit_s >= WINDOWS_FOR_A_PLOT * WINDOW_S:  # long enough for a health plot
+        paths["health_png"] = f"{stem}_health.png"
     return paths
+
+
+@dataclass
+class CameraView:
+    """One frame the controller got, as the recorder keeps it: simulated time [s], rgb (H, W, 3),
+    depth_m (H, W) [m], K (3, 3), the camera's true pose T_base_cam_true (4, 4), the calibrated
+    T_cam_base (4, 4), the far plane [m] and the detections. :meth:`perceived` runs perception on
+    them with the calibration, once, for the recordings."""
+
+    time_s: float
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    K: np.ndarray
+    T_base_cam_true: np.ndarray
+    T_base_cam: np.ndarray
+    far_m: float
+    detections: list
+    _perceived: list | None = field(default=None, repr=False)
+
+    @property
+    def T_cam_base(self) -> np.ndarray:
+        return np.linalg.inv(self.T_base_cam)
+
+    def perceived(self) -> list:
+        """Per detection its PerceivedObject (robot-frame cloud, grasp), or None where perception
+        kept too few points."""
+        if self._perceived is None:
+            from pipelines.perception import perceive
+
+            self._perceived = [next(iter(perceive([d], self.depth_m, self.K, self.T_base_cam, far_m=self.far_m)), None)
+                               for d in self.detections]
+        return self._perceived
+
+    @property
+    def grasps(self) -> list:
+        return [None if p is None else p.grasp for p in self.perceived()]
+
+
+class WatchedDetector:
+    """A frame detector whose every frame and detections the recorder sees; it changes nothing."""
+
+    def __init__(self, detector, recorder: EpisodeRecorder):
+        self.detector = detector
+        self.classes = detector.classes
+        self._recorder = recorder
+
+    def detect(self, frame) -> list:
+        detections = self.detector.detect(frame)
+        self._recorder.observed(frame, list(detections))
+        return detections
 
 
 class EpisodeRecorder:
     """What happened in one episode. The controller reports its attempts (:meth:`attempt`) and
-    sets ``phase`` and ``overlay`` (the detections shown in the video) as it goes; the task's
-    scorer (``line``, bound with :meth:`bind`) says which object each attempt was about, and the
-    recorder keeps one row per object (:class:`~pipelines.metrics.PickRecord`)."""
+    sets ``phase`` and ``overlay`` (the detections it acts on) as it goes; the task's scorer
+    (``line``, bound with :meth:`bind`) says which object each attempt was about, and the recorder
+    keeps one row per object (:class:`~pipelines.metrics.PickRecord`).
+
+    ``progress(done, total)``, when given, is called whenever an object's row is added or an
+    attempt ends: rows so far and the objects to feed."""
 
     def __init__(self, scenario, seed: int, paths: dict[str, str], detector_kind: str, progress=None):
         self.scenario = scenario
@@ -42,34 +121,100 @@ class EpisodeRecorder:
         self.belt_mode = ""
         self.video = None
         self.video_wall_s = 0.0
+        self.rerun = None
+        self.rerun_wall_s = 0.0
+        self.camera_view: CameraView | None = None  # the last frame the controller got
+        self.T_base_cam = None  # the calibration perception uses
+        self._tick = 0  # recording frames so far (video and Rerun share the clock)
+        self._next_tick_step = 0
+        self._changes = 0  # outcomes changed: the video's caption and panel are recomputed
+        self._state_key = -1
+        self._state = None
         self.wall_start = time.perf_counter()
         self.start_step = 0
         self.calibration_report: dict = {}
         self.bin_wait_s = 0.0  # the controller's waits for a bin to be ready
         self.rss_start_mb = float("nan")  # at the first attempt (the detector loaded and run)
 
-    def open_video(self, classes: tuple[str, ...], time_step_s: float) -> None:
-        from pipelines.video import EpisodeVideo
+    def watch(self, detector, T_base_cam) -> WatchedDetector:
+        """``detector`` as the controller will use it, its frames seen by the recorder;
+        T_base_cam (4, 4): the calibration the controller perceives with."""
+        self.T_base_cam = np.asarray(T_base_cam, dtype=float)
+        return WatchedDetector(detector, self)
 
-        v = self.scenario.video
-        self.video = EpisodeVideo(Path(self.paths["video"]), v.width_px, v.height_px,
-                                  1.0 / (v.every_steps * time_step_s), classes)
+    def observed(self, frame, detections: list) -> None:
+        """A camera frame the controller got, and its detections."""
+        line = self.line
+        self.camera_view = CameraView(self.sim_s(line), frame.rgb, frame.depth_m, frame.K, frame.T_base_cam,
+                                      self.T_base_cam, line.camera.config.far_m, detections)
+        if self.rerun is not None:
+            start = time.perf_counter()
+            self.rerun.camera_frame(self.camera_view)
+            self.rerun_wall_s += time.perf_counter() - start
+
+    def sim_s(self, world) -> float:
+        """Simulated time since the episode's start [s]."""
+        return (world.steps - self.start_step) * world.config.time_step_s
+
+    def open_video(self, classes: tuple[str, ...], time_step_s: float) -> None:
+        from pipelines.video import EpisodeVideo, VideoLayout
+
+        v, c = self.scenario.video, self.line.camera.config
+        layout = VideoLayout.for_frame(v.width_px, v.height_px, c.width_px / c.height_px)
+        self.video = EpisodeVideo(Path(self.paths["video"]), layout, v.fps, classes, self.line)
 
     def close_video(self) -> None:
         if self.video is not None:
             self.video.close()
 
-    def caption(self, world) -> str:
-        placed = sum(p.correct for p in self.picks)
-        return (f"{self.scenario.name} seed {self.seed}  t={world.time_s:6.1f} s  placed {placed}/"
-                f"{self.scenario.objects.count}  missed {sum(p.outcome != 'placed' for p in self.picks)}")
+    def open_rerun(self) -> None:
+        from pipelines.rerun_log import RerunLog
+
+        self.rerun = RerunLog(Path(self.paths["rerun"]), self.scenario, self.seed, self.line, self.T_base_cam)
+
+    def close_rerun(self) -> None:
+        if self.rerun is not None:
+            placed = sum(p.correct for p in self.picks)
+            self.rerun.close(self.sim_s(self.line), f"episode over: {placed} of {self.scenario.objects.count} "
+                                                    "placed in the right bin")
+            self.rerun = None
+
+    def frame_state(self, world):
+        """The video's caption and panel now (outcomes and bin counts recomputed when they changed)."""
+        from pipelines.video import FrameState
+
+        if self._state_key != self._changes:
+            counts: dict[str, int] = {}
+            for p in self.picks:
+                if p.outcome == "placed":
+                    counts[p.placed_bin] = counts.get(p.placed_bin, 0) + 1
+            outcomes = [(f"object {p.index + 1} ({p.true_class})",
+                         "wrong bin" if p.outcome == "placed" and not p.correct else p.outcome.replace("_", " "))
+                        for p in self.picks[-PANEL_ROWS:]]
+            self._state = FrameState(self.scenario.name, self.seed, "", 0.0, sum(p.correct for p in self.picks),
+                                     sum(p.outcome != "placed" for p in self.picks),
+                                     self.scenario.objects.count, outcomes, counts)
+            self._state_key = self._changes
+        self._state.phase, self._state.time_s = self.phase, self.sim_s(world)
+        return self._state
 
     def on_step(self, world) -> None:
-        """After every physics step: a video frame every ``video.every_steps``."""
-        if self.video is not None and world.steps % self.scenario.video.every_steps == 0:
+        """After every physics step: at ``video.fps`` frames per simulated second, a video frame
+        and the arm's state into the Rerun recording."""
+        if world.steps < self._next_tick_step or (self.video is None and self.rerun is None):
+            return
+        if self.video is not None:
             start = time.perf_counter()
-            self.video.capture(world, self.phase, self.overlay, self.caption(world))
+            self.video.capture(world, self.frame_state(world), self.camera_view)
             self.video_wall_s += time.perf_counter() - start
+        if self.rerun is not None:
+            start = time.perf_counter()
+            self.rerun.arm_state(self.sim_s(world), world)
+            self.rerun_wall_s += time.perf_counter() - start
+        self._tick += 1
+        # The first physics step at or after frame k's time: k / fps simulated seconds in.
+        steps = self._tick / (self.scenario.video.fps * world.config.time_step_s)
+        self._next_tick_step = self.start_step + math.ceil(steps - 1e-9)
 
     def bind(self, line) -> None:
         self.line = line
@@ -123,8 +268,14 @@ class EpisodeRecorder:
             else:
                 rec.outcome = {"empty": "grasp_failed", "lost": "dropped"}.get(att.result, att.result)
         self.write(line)
+        if self.rerun is not None:
+            self.rerun.attempt(self.sim_s(line), att, self.rows.get(line.serial(body)) if body is not None else None)
+        self._report_progress()
+
+    def _report_progress(self) -> None:
+        self._changes += 1
         if self.progress is not None:
-            self.progress(att)
+            self.progress(len(self.picks), self.scenario.objects.count)
 
     def fell(self, body: int) -> None:
         """An object that fell to the floor outside the bins (off the belt, or dropped)."""
@@ -132,12 +283,18 @@ class EpisodeRecorder:
         if rec.outcome not in ("dropped",):
             rec.outcome, rec.reason = ("dropped", rec.reason or "fell to the floor") if rec.attempts else \
                 ("knocked_off", "fell off the belt")
+            if self.rerun is not None:
+                self.rerun.outcome(self.sim_s(self.line), rec)
+        self._report_progress()
 
     def missed(self, body: int, reason: str) -> None:
         """An object the line saw leave the reachable window (or left on the belt at the end)."""
         rec = self.row(body)
         if rec.attempts == 0:
             rec.outcome, rec.reason = "missed", reason
+            if self.rerun is not None:
+                self.rerun.outcome(self.sim_s(self.line), rec)
+        self._report_progress()
 
     def snapshot(self, world, final: bool = False) -> dict:
         wall = time.perf_counter() - self.wall_start
@@ -165,6 +322,7 @@ class EpisodeRecorder:
             "render_fps": world.camera.fps,
             "video_frames": self.video.frames if self.video is not None else 0,
             "video_wall_s": self.video_wall_s,
+            "rerun_wall_s": self.rerun_wall_s,
             "renderer": world.renderer,
             "picks": [pick_dict(p) for p in self.picks],
             "attempts": [pick_dict(a) for a in self.attempts],
@@ -180,3 +338,7 @@ class EpisodeRecorder:
         from pipelines.episode_report import write_summary_png
 
         write_summary_png(Path(self.paths["summary_png"]), data)
+        if "health_png" in self.paths:
+            from pipelines.health_plot import write_health_png
+
+            write_health_png(Path(self.paths["health_png"]), data)

@@ -35,6 +35,10 @@ def test_full_bins_are_changed_and_their_objects_stay_counted(tmp_path):
     assert len(placed_in) >= 3  # the second bins were used
     assert m["windows"][0]["fed"] == m["objects"] and m["windows"][0]["placed_correct_rate"] == 1.0
     assert m["rss_end_mb"] > 0 and m["rss_start_mb"] > 0
+    from pipelines.health_plot import write_health_png
+
+    assert write_health_png(tmp_path / "health.png", m).stat().st_size > 5000
+    assert "health_png" not in m["outputs"]  # shorter than two windows: no plot of its own
 
 
 def test_soak_records_memory_per_episode_and_compares_with_a_fresh_process(tmp_path):
