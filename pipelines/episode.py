@@ -63,17 +63,19 @@ def calibrate(scenario: Scenario, seed: int, calibration_file: str | None = None
 class Episode:
     """Runs one scenario with one seed; see the module docstring. ``detector``: a callable frame
     detector, ``detect(frame) -> detections`` (default: the scenario's kind, pipelines.cell_setup);
-    ``guard``: the world's ground truth raises when read outside the task (the firewall test)."""
+    ``guard``: the world's ground truth raises when read outside the task (the firewall test);
+    ``rerun``: also write the Rerun recording (pipelines/rerun_log.py)."""
 
     def __init__(self, scenario: Scenario, seed: int, out_dir, video: bool = True, detector=None,
                  detector_kind: str | None = None, calibration_file: str | None = None, progress=None,
-                 guard: bool = False):
+                 guard: bool = False, rerun: bool = False):
         self.scenario = scenario
         self.guard = guard
         self.seed = int(seed)
         self.out_dir = Path(out_dir)
-        self.paths = output_paths(scenario, self.seed, self.out_dir, video)
+        self.paths = output_paths(scenario, self.seed, self.out_dir, video, rerun)
         self.video_on = video
+        self.rerun_on = rerun
         self.detector = detector
         self.detector_kind = detector_kind or scenario.detector
         self.calibration_file = calibration_file
@@ -97,15 +99,19 @@ class Episode:
             if s.faults.spurious_detections_per_frame > 0:
                 detector = SpuriousDetections(detector, s.faults.spurious_detections_per_frame,
                                               np.random.default_rng([self.seed, FAULT_STREAM]))
+            detector = log.watch(detector, T_base_cam)  # the recorder sees every frame and its detections
             encoder = Encoder(line, s.belt.encoder_noise_m, np.random.default_rng([self.seed, ENCODER_STREAM]))
             interface = CellInterface(line, detector, T_base_cam, encoder)
             controller = CONTROLLERS[s.belt.mode](s, interface, log)
             if self.video_on:
                 log.open_video(cell.classes, cell.time_step_s)
+            if self.rerun_on:
+                log.open_rerun()
             try:
                 data = self._loop(line, controller, log)
             finally:
                 log.close_video()
+                log.close_rerun()
         with interrupts.deferred():
             log.write_summary_png(data)
         return data
@@ -141,6 +147,8 @@ class Episode:
 
 
 def run_episode(scenario: Scenario, seed: int = 0, out_dir="out/episodes", video: bool = True, detector=None,
-                detector_kind: str | None = None, calibration_file: str | None = None, progress=None) -> dict:
+                detector_kind: str | None = None, calibration_file: str | None = None, progress=None,
+                rerun: bool = False) -> dict:
     """Run one episode and write its outputs; returns the metrics dict (also in the JSON file)."""
-    return Episode(scenario, seed, out_dir, video, detector, detector_kind, calibration_file, progress).run()
+    return Episode(scenario, seed, out_dir, video, detector, detector_kind, calibration_file, progress,
+                   rerun=rerun).run()

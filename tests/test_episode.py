@@ -28,7 +28,7 @@ def test_same_seed_twice_gives_identical_metrics(short, tmp_path):
 def test_episode_writes_metrics_video_and_summary(short, tmp_path):
     from imageio_ffmpeg import get_ffmpeg_exe
 
-    scenario = short.replace(objects={"count": 1}, video={"every_steps": 48, "width_px": 160, "height_px": 128})
+    scenario = short.replace(objects={"count": 1}, video={"fps": 5.0, "width_px": 640, "height_px": 352})
     m = run_episode(scenario, seed=0, out_dir=tmp_path, video=True)
     for key in ("placed_correct_rate", "picks_per_hour_sim", "wall_s", "real_time_factor", "render_fps"):
         assert key in m

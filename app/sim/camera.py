@@ -50,6 +50,19 @@ def render_rgbd(sim: BulletClient, renderer: str, view_gl: list[float], projecti
     return rgb, depth_m, np.asarray(seg, dtype=np.int32).reshape(H, W)
 
 
+def render_rgb(sim: BulletClient, renderer: str, view_gl: list[float], projection_gl: list[float], width_px: int,
+               height_px: int) -> np.ndarray:
+    """One getCameraImage call for colour only: rgb (H, W, 3) uint8. No segmentation pass (through
+    EGL that is a second render of the scene) and no depth conversion: for pictures, not sensors."""
+    p = sim.p
+    flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
+    with native_stdout_silenced():
+        _, _, rgba, _, _ = p.getCameraImage(
+            width_px, height_px, view_gl, projection_gl, renderer=flag, lightDirection=list(LIGHT_DIRECTION),
+            shadow=0, flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=sim.id)
+    return np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)[..., :3]
+
+
 @dataclass(frozen=True)
 class CameraFrame:
     """One RGB-D frame.
