@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.sim import pinhole
-from app.sim.client import BulletClient, native_stdout_silenced
+from app.sim.client import BulletClient, native_output_silenced
 from app.sim.config import CameraConfig
 
 # (du, dv) [px] added to the centred principal point ((W-1)/2, (H-1)/2), per renderer.
@@ -40,7 +40,7 @@ def render_rgbd(sim: BulletClient, renderer: str, view_gl: list[float], projecti
     """One getCameraImage call: rgb (H, W, 3) uint8, depth (H, W) float32 [m], segmentation (H, W) int32."""
     p = sim.p
     flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
-    with native_stdout_silenced():  # the EGL plugin prints its vendor string on every frame
+    with native_output_silenced():  # the EGL plugin prints its vendor string on every frame
         _, _, rgba, depth_buffer, seg = p.getCameraImage(
             width_px, height_px, view_gl, projection_gl, renderer=flag, lightDirection=list(LIGHT_DIRECTION),
             shadow=0, physicsClientId=sim.id)
@@ -56,7 +56,7 @@ def render_rgb(sim: BulletClient, renderer: str, view_gl: list[float], projectio
     EGL that is a second render of the scene) and no depth conversion: for pictures, not sensors."""
     p = sim.p
     flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
-    with native_stdout_silenced():
+    with native_output_silenced():
         _, _, rgba, _, _ = p.getCameraImage(
             width_px, height_px, view_gl, projection_gl, renderer=flag, lightDirection=list(LIGHT_DIRECTION),
             shadow=0, flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=sim.id)

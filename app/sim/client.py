@@ -16,29 +16,35 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def native_stdout_silenced():
-    """Send C-level writes to stdout (PyBullet's banners and URDF warnings) to /dev/null.
+def native_output_silenced():
+    """Send C-level writes to stdout and stderr (PyBullet's build banner, the EGL plugin's device
+    and vendor lines, URDF warnings) to /dev/null.
 
-    PyBullet prints from C straight to file descriptor 1, which would corrupt ``--json`` output;
-    Python-level prints inside the block are flushed first and still go to the real stdout after.
+    PyBullet prints from C straight to file descriptors 1 and 2, which would corrupt ``--json``
+    output and put its banner before a command's own first line; Python-level prints inside the
+    block are flushed first and still go to the real streams after.
     """
-    sys.stdout.flush()
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # captured stdout (pytest): nothing to guard
-        yield
-        return
-    saved = os.dup(fd)
+    streams = []
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+        try:
+            streams.append(stream.fileno())
+        except (AttributeError, OSError, ValueError):  # captured (pytest): nothing to guard
+            pass
+    saved = [os.dup(fd) for fd in streams]
     try:
         with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), fd)
+            for fd in streams:
+                os.dup2(devnull.fileno(), fd)
             try:
                 yield
             finally:
-                _flush_c_stdio()  # C's stdout buffer still holds the banner; drop it here
-                os.dup2(saved, fd)
+                _flush_c_stdio()  # C's buffers still hold the banner; drop it here
+                for fd, copy in zip(streams, saved):
+                    os.dup2(copy, fd)
     finally:
-        os.close(saved)
+        for copy in saved:
+            os.close(copy)
 
 
 def _flush_c_stdio() -> None:
@@ -58,7 +64,7 @@ class BulletClient:
     """
 
     def __init__(self, time_step_s: float = 1.0 / 240.0, gravity_mps2: float = -9.81):
-        with native_stdout_silenced():
+        with native_output_silenced():
             import pybullet
             import pybullet_data
 
@@ -78,7 +84,7 @@ class BulletClient:
     def close(self) -> None:
         if self.id is not None and self.id >= 0:
             if self.p.isConnected(physicsClientId=self.id):
-                with native_stdout_silenced():
+                with native_output_silenced():
                     if self.plugin_id is not None:
                         self.p.unloadPlugin(self.plugin_id, physicsClientId=self.id)
                     self.p.disconnect(physicsClientId=self.id)
@@ -111,7 +117,7 @@ class BulletClient:
         # torchvision pulls in triton, whose bundled LLVM segfaults when imported after this plugin
         # (Mesa llvmpipe's LLVM) has loaded: import it first, so one process can render and detect.
         import torchvision  # noqa: F401
-        with native_stdout_silenced():
+        with native_output_silenced():
             plugin = self.p.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.id)
         if plugin < 0:
             return False
@@ -129,7 +135,7 @@ class BulletClient:
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"urdf: file not found: {path}")
-        with native_stdout_silenced():
+        with native_output_silenced():
             return self.p.loadURDF(str(path), list(base_position), list(base_orientation),
                                    useFixedBase=fixed_base, flags=flags, globalScaling=float(global_scaling),
                                    physicsClientId=self.id)

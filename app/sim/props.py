@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from app.sim import pinhole
-from app.sim.client import native_stdout_silenced
+from app.sim.client import native_output_silenced
 
 
 def extent_xy(world, body: int) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +77,7 @@ class ViewRenderer:
         world = self.world
         p, c = world.sim.p, world.config.camera
         flag = p.ER_BULLET_HARDWARE_OPENGL if world.renderer == "egl" else p.ER_TINY_RENDERER
-        with native_stdout_silenced():  # the EGL plugin prints its vendor string on every frame
+        with native_output_silenced():  # the EGL plugin prints its vendor string on every frame
             _, _, rgba, _, seg = p.getCameraImage(
                 c.width_px, c.height_px, pinhole.view_matrix_gl(T_base_cam), self._projection, renderer=flag,
                 lightDirection=list(light_direction), shadow=0, physicsClientId=world.sim.id)
