@@ -80,3 +80,11 @@ def test_shipped_scenario_meets_its_success_criterion(name, tmp_path):
     written = json.loads((tmp_path / f"{name}_seed0.json").read_text())
     assert written["finished"] and len(written["picks"]) == SHORT_OBJECTS
     assert (tmp_path / f"{name}_seed0.png").is_file()
+
+
+def test_bins_must_stand_clear_of_the_belt_and_of_each_other():
+    s = load_scenario("default")
+    with pytest.raises(ValueError, match=r"bins.angles_deg: got 0.0; expected angles whose bins stand clear of the belt"):
+        s.replace(bins={"angles_deg": [0.0, 240.0]})
+    with pytest.raises(ValueError, match=r"bins.angles_deg: got 215.0; expected angles whose bins stand apart"):
+        s.replace(bins={"angles_deg": [70.0, 240.0, 95.0, 215.0], "per_class": 2})

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from app.kinematics.urdf_export import GRIPPER
 
 RENDERERS = ("auto", "egl", "tiny")
@@ -213,6 +215,29 @@ class BinLayout:
         _range(c, "changeover_s", self.changeover_s, 0.0, 3600.0)
 
 
+def bin_centre_xy(layout: BinLayout, index: int, joint1_xy_m) -> tuple[float, float]:
+    """Bin ``index``'s centre on the floor plan [m]: on the layout's arc around joint 1."""
+    angle = math.radians(layout.angles_deg[index])
+    return (joint1_xy_m[0] + layout.radius_m * math.cos(angle), joint1_xy_m[1] + layout.radius_m * math.sin(angle))
+
+
+def _rectangles_overlap(c1, half1, yaw1: float, c2, half2, yaw2: float) -> bool:
+    """Whether two floor-plan rectangles (centre, half sizes along their own axes, yaw [rad])
+    overlap (the separating-axis test)."""
+    def corners(c, h, yaw):
+        u = np.array([math.cos(yaw), math.sin(yaw)])
+        v = np.array([-u[1], u[0]])
+        return np.array([np.asarray(c) + sx * h[0] * u + sy * h[1] * v for sx in (-1, 1) for sy in (-1, 1)])
+
+    a, b = corners(c1, half1, yaw1), corners(c2, half2, yaw2)
+    for yaw in (yaw1, yaw2):
+        for axis in (np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])):
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() or pb.max() <= pa.min():
+                return False
+    return True
+
+
 @dataclass(frozen=True)
 class SphereToolConfig:
     """The calibration sphere (the paper's Figure 3) carried rigidly on the flange.
@@ -330,3 +355,23 @@ class CellConfig:
             n = len(self.bins.angles_deg) // self.bins.per_class
             _check(c, "classes", self.classes, len(self.classes) <= n,
                    f"at most {n} classes ({self.bins.per_class} bin angle(s) each in BinLayout.angles_deg)")
+            self._check_bin_footprints(profile.joint1_xy_m)
+
+    def _check_bin_footprints(self, joint1_xy_m) -> None:
+        """Every bin stands clear of the belt and of the other bins (floor plan)."""
+        layout = self.bins
+        half = (layout.size_m[0] / 2, layout.size_m[1] / 2)
+        used = layout.angles_deg[:len(self.classes) * layout.per_class]
+        centres = [bin_centre_xy(layout, i, joint1_xy_m) for i in range(len(used))]
+        for i, (angle, centre) in enumerate(zip(used, centres)):
+            if self.belt is not None:
+                b = self.belt
+                _check("BinLayout", "angles_deg", angle,
+                       not _rectangles_overlap(centre, half, 0.0, b.centre_xy_m, (b.width_m / 2, b.length_m / 2),
+                                               math.radians(b.yaw_deg - 90.0)),
+                       f"angles whose bins stand clear of the belt (the bin at {angle:g} deg, centre "
+                       f"({centre[0]:.2f}, {centre[1]:.2f}) m, overlaps it)")
+            for other, other_centre in zip(used[:i], centres[:i]):
+                _check("BinLayout", "angles_deg", angle,
+                       not _rectangles_overlap(centre, half, 0.0, other_centre, half, 0.0),
+                       f"angles whose bins stand apart (the bins at {other:g} and {angle:g} deg overlap)")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from app.sim.client import BulletClient
-from app.sim.config import JOINT1_XY_M, BinLayout
+from app.sim.config import JOINT1_XY_M, BinLayout, bin_centre_xy
 
 FLOOR_RGBA = (0.78, 0.78, 0.74, 1.0)
 FLOOR_HALF_SIZE_M = 6.0
@@ -71,9 +70,7 @@ def build_bin(sim: BulletClient, layout: BinLayout, index: int, class_name: str,
     p = sim.p
     sx, sy, h = layout.size_m
     w = layout.wall_m
-    angle = math.radians(layout.angles_deg[index])
-    cx = joint1_xy_m[0] + layout.radius_m * math.cos(angle)
-    cy = joint1_xy_m[1] + layout.radius_m * math.sin(angle)
+    cx, cy = bin_centre_xy(layout, index, joint1_xy_m)
     parts = [([sx / 2, sy / 2, w / 2], [0, 0, w / 2])]  # bottom, then the four walls
     parts += [([w / 2, sy / 2, h / 2], [side * (sx / 2 - w / 2), 0, h / 2]) for side in (1, -1)]
     parts += [([sx / 2, w / 2, h / 2], [0, side * (sy / 2 - w / 2), h / 2]) for side in (1, -1)]
