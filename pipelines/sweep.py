@@ -26,11 +26,11 @@ _RAY_EXPECTED = ("expected no value or 'local' (a private Ray instance on this m
 
 
 def _one(job: tuple) -> dict:
-    scenario, seed, out_dir, video, detector_kind, calibration_file = job
+    scenario, seed, out_dir, video, detector_kind, calibration_file, rerun = job
     from pipelines.episode import run_episode
 
     return run_episode(scenario, seed, out_dir, video=video, detector_kind=detector_kind,
-                       calibration_file=calibration_file)
+                       calibration_file=calibration_file, rerun=rerun)
 
 
 def summary_name(scenario_name: str, seeds: list[int]) -> str:
@@ -48,9 +48,10 @@ def summary_name(scenario_name: str, seeds: list[int]) -> str:
 
 def run_sweep(scenario: Scenario, seeds: list[int], out_dir, video: bool = True, detector_kind: str | None = None,
               calibration_file: str | None = None, workers: int = 1, on_episode=None,
-              ray_address: str | None = None) -> dict:
+              ray_address: str | None = None, rerun: bool = False) -> dict:
     """Run every seed; ``on_episode(metrics)`` after each; returns the merged summary (also
-    written to ``<out_dir>/`` :func:`summary_name`).
+    written to ``<out_dir>/`` :func:`summary_name`). ``rerun``: each episode also writes its Rerun
+    recording.
 
     ``ray_address``: None runs here (``workers`` processes); otherwise one Ray task per seed, on
     "local" (a private instance, at most ``workers`` CPUs when ``workers`` > 1, else all cores),
@@ -65,7 +66,7 @@ def run_sweep(scenario: Scenario, seeds: list[int], out_dir, video: bool = True,
     """
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers: got {workers!r}; expected an integer >= 1")
-    jobs = [(scenario, int(s), str(out_dir), video, detector_kind, calibration_file) for s in seeds]
+    jobs = [(scenario, int(s), str(out_dir), video, detector_kind, calibration_file, rerun) for s in seeds]
     episodes: list[dict] = []
     try:
         if ray_address is not None:
@@ -168,8 +169,8 @@ def _submit(ray, jobs: list[tuple]) -> list:
     """One Ray task per job, with the same absolute paths on every node (one folder on a shared
     file system, else each node's own disk); returns their object refs."""
     jobs = [(scenario, seed, str(Path(out_dir).resolve()), video, detector_kind,
-             calibration_file and str(Path(calibration_file).resolve()))
-            for scenario, seed, out_dir, video, detector_kind, calibration_file in jobs]
+             calibration_file and str(Path(calibration_file).resolve()), rerun)
+            for scenario, seed, out_dir, video, detector_kind, calibration_file, rerun in jobs]
     remote_one = ray.remote(num_cpus=1)(_one)
     return [remote_one.remote(job) for job in jobs]
 

@@ -36,6 +36,8 @@ def register(sub) -> None:
     p.add_argument("--out", default="out/episodes", metavar="DIR", help="output folder (default: %(default)s)")
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
                    help="record the MP4 (default: on)")
+    p.add_argument("--rerun", action="store_true", help="also write each episode's Rerun recording, "
+                   "<scenario>_seed<S>.rrd (open it with the rerun viewer of the pinned rerun-sdk)")
     p.add_argument("--detector", choices=("maskrcnn", "oracle"), help="override the scenario's detector")
     p.add_argument("--objects", type=int, help="override the scenario's object count (the time limit grows to "
                    "feed them all)")
@@ -177,7 +179,7 @@ def sweep(args, progress: Progress) -> dict:
     progress.start(scenario.name, list(range(args.seed, args.seed + args.episodes)), args.json)
     return run_sweep(scenario, progress.seeds, args.out, video=args.video, detector_kind=args.detector,
                      calibration_file=args.calibration, workers=args.workers, on_episode=progress.episode,
-                     ray_address=args.ray)
+                     ray_address=args.ray, rerun=args.rerun)
 
 
 def run(args) -> int:
