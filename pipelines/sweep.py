@@ -16,6 +16,7 @@ from pathlib import Path
 
 from pipelines import interrupts
 from pipelines.metrics import merge, write_json
+from pipelines.report_html import report_name, write_report
 from pipelines.scenario import Scenario
 
 RAY_CONNECT_TIMEOUT_S = 5.0
@@ -25,12 +26,12 @@ _RAY_EXPECTED = ("expected no value or 'local' (a private Ray instance on this m
                  "ray://HOST:PORT (Ray Client, 10001 by default)")
 
 
-def _one(job: tuple) -> dict:
+def _one(job: tuple, progress=None) -> dict:
     scenario, seed, out_dir, video, detector_kind, calibration_file, rerun = job
     from pipelines.episode import run_episode
 
     return run_episode(scenario, seed, out_dir, video=video, detector_kind=detector_kind,
-                       calibration_file=calibration_file, rerun=rerun)
+                       calibration_file=calibration_file, progress=progress, rerun=rerun)
 
 
 def summary_name(scenario_name: str, seeds: list[int]) -> str:
@@ -48,10 +49,11 @@ def summary_name(scenario_name: str, seeds: list[int]) -> str:
 
 def run_sweep(scenario: Scenario, seeds: list[int], out_dir, video: bool = True, detector_kind: str | None = None,
               calibration_file: str | None = None, workers: int = 1, on_episode=None,
-              ray_address: str | None = None, rerun: bool = False) -> dict:
+              ray_address: str | None = None, rerun: bool = False, on_pick=None) -> dict:
     """Run every seed; ``on_episode(metrics)`` after each; returns the merged summary (also
-    written to ``<out_dir>/`` :func:`summary_name`). ``rerun``: each episode also writes its Rerun
-    recording.
+    written to ``<out_dir>/`` :func:`summary_name`, and as the HTML report beside it,
+    pipelines/report_html.py). ``rerun``: each episode also writes its Rerun recording;
+    ``on_pick(done, total)``: an in-process episode's objects handled so far, of those it feeds.
 
     ``ray_address``: None runs here (``workers`` processes); otherwise one Ray task per seed, on
     "local" (a private instance, at most ``workers`` CPUs when ``workers`` > 1, else all cores),
@@ -72,7 +74,7 @@ def run_sweep(scenario: Scenario, seeds: list[int], out_dir, video: bool = True,
         if ray_address is not None:
             _run_on_ray(jobs, ray_address, workers, _collect(episodes, on_episode))
         elif workers == 1 or len(jobs) == 1:
-            _run_here(jobs, _collect(episodes, on_episode))
+            _run_here(jobs, _collect(episodes, on_episode), on_pick)
         else:
             _run_in_pool(jobs, workers, _collect(episodes, on_episode))
     except interrupts.Interrupted:
@@ -86,11 +88,13 @@ def run_sweep(scenario: Scenario, seeds: list[int], out_dir, video: bool = True,
             summary["outputs"] = []
             return summary
     path = Path(out_dir) / summary_name(scenario.name, seeds)
-    summary["outputs"] = [*summary["outputs"], str(path)]
+    report = path.with_name(report_name(path.name))
+    summary["outputs"] = [*summary["outputs"], str(path), str(report)]
     with interrupts.deferred():
         write_json(path, {**summary, "per_episode": [{k: e[k] for k in ("seed", "objects", "placed_correct",
                                                                        "placed_correct_rate", "mean_cycle_s_sim",
                                                                        "wall_s", "success")} for e in episodes]})
+        write_report(report, summary, episodes)
     return summary
 
 
@@ -103,10 +107,10 @@ def _collect(episodes: list[dict], on_episode):
     return keep
 
 
-def _run_here(jobs: list[tuple], keep) -> None:
+def _run_here(jobs: list[tuple], keep, on_pick=None) -> None:
     """The episodes one after another in this process; stops after one that was interrupted."""
     for job in jobs:
-        keep(_one(job))
+        keep(_one(job, on_pick))
         if interrupts.requested():
             return
 

@@ -65,7 +65,8 @@ def test_a_signal_mid_episode_keeps_what_finished(tmp_path, sig, code):
     assert summary["interrupted"] == sig.name and summary["seeds"] == [0] and summary["episodes"] == 1
     assert (tmp_path / "out" / "default_seed0.png").stat().st_size > 0
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
-        "default_seed0.json", "default_seed0.png", "default_seed0_summary.json"]  # no temporaries
+        "default_seed0.json", "default_seed0.png", "default_seed0_report.html",
+        "default_seed0_summary.json"]  # no temporaries
 
 
 def read_until(proc, text: bytes, timeout_s: float) -> bytes:

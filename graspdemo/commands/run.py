@@ -9,8 +9,9 @@ import sys
 
 DESCRIPTION = """\
 Calibrate, feed the belt, detect, grasp with the production IK and sort into bins, for one or more
-seeds of a scenario; writes <scenario>_seed<S>.json/.mp4/.png under --out, and the summary of the
-call as <scenario>_seed<S>_summary.json (one episode) or <scenario>_seeds<FIRST>-<LAST>_summary.json.
+seeds of a scenario; writes <scenario>_seed<S>.json/.mp4/.png (and .rrd with --rerun) under --out,
+and the summary of the call as <scenario>_seed<S>_summary.json (one episode) or
+<scenario>_seeds<FIRST>-<LAST>_summary.json, with its HTML report (_report.html) beside it.
 The options, the scenario, the calibration file and --out are checked before any work."""
 
 EPILOG = """\
@@ -140,23 +141,34 @@ def check_detector(args, scenario) -> None:
 
 
 class Progress:
-    """The progress bar over the episodes, and the metrics of every episode returned."""
+    """The progress bar, and the metrics of every episode returned: one bar over the episodes, or
+    for a single episode over its objects (handled so far of those it feeds, with an ETA)."""
 
     def __init__(self):
         self.bar = None
         self.seeds: list[int] = []
         self.returned: list[dict] = []
+        self.per_object = False
 
-    def start(self, name: str, seeds: list[int], quiet: bool) -> None:
+    def start(self, name: str, seeds: list[int], quiet: bool, objects: int = 0) -> None:
         from tqdm import tqdm
 
         self.seeds = seeds
-        self.bar = tqdm(total=len(seeds), desc=name, unit="episode", file=sys.stderr,
+        self.per_object = len(seeds) == 1 and objects > 0
+        total, unit = (objects, "object") if self.per_object else (len(seeds), "episode")
+        self.bar = tqdm(total=total, desc=name, unit=unit, file=sys.stderr,
                         disable=not sys.stderr.isatty() and quiet)
+
+    def pick(self, done: int, total: int) -> None:
+        """An in-process episode's objects handled so far, of ``total``."""
+        if self.per_object:
+            self.bar.update(max(0, done - self.bar.n))
+        else:
+            self.bar.set_postfix_str(f"episode {len(self.returned) + 1}: {done}/{total} objects")
 
     def episode(self, m: dict) -> None:
         self.returned.append(m)
-        self.bar.update(1)
+        self.bar.update(max(0, self.bar.total - self.bar.n) if self.per_object else 1)
         self.bar.set_postfix_str(f"seed {m['seed']}: {m['placed_correct']}/{m['objects']} placed")
 
     def close(self) -> None:
@@ -176,10 +188,11 @@ def sweep(args, progress: Progress) -> dict:
     check_detector(args, scenario)
     if args.ray is not None:
         check_ray_address(args.ray)  # before the progress bar: a bad address is one clear line
-    progress.start(scenario.name, list(range(args.seed, args.seed + args.episodes)), args.json)
+    progress.start(scenario.name, list(range(args.seed, args.seed + args.episodes)), args.json,
+                   scenario.objects.count)
     return run_sweep(scenario, progress.seeds, args.out, video=args.video, detector_kind=args.detector,
                      calibration_file=args.calibration, workers=args.workers, on_episode=progress.episode,
-                     ray_address=args.ray, rerun=args.rerun)
+                     ray_address=args.ray, rerun=args.rerun, on_pick=progress.pick)
 
 
 def run(args) -> int:
