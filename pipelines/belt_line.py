@@ -17,6 +17,7 @@ import contextlib
 import numpy as np
 
 from app.sim.world import World
+from pipelines import interrupts
 from pipelines.metrics import PickRecord
 
 MISS_ALONG_M = 0.6  # past the pick line by this much [m] along the belt: out of reach, missed
@@ -25,6 +26,11 @@ BELOW_BELT_M = 0.05  # ... and at most this far below it (resting on the belt, n
 SAME_OBJECT_M = 0.1  # a grasp aimed within this of a body's centre (floor plan) was aimed at that body
 FLOOR_BAND_M = 0.1  # an object whose centre is this low, outside every bin, lies on the floor
 BARRIER_BEAM_M = 0.06  # the light barrier is blocked while an object's centre is this far past the pick line
+
+
+class StepsInterrupted(Exception):
+    """Raised by :meth:`BeltLine.step` while ``interruptible`` once a stop was requested
+    (pipelines/interrupts.py): the controller's action in progress ends there."""
 
 
 class GroundTruthAccess(RuntimeError):
@@ -110,6 +116,7 @@ class BeltLine(World):
         self._servo = None
         self._servo_k = 0
         self._truth_depth = 0
+        self.interruptible = False
         self.guard = False
         super().__init__(config, rng)
         self.run_speed_mps = config.belt.speed_mps
@@ -236,6 +243,8 @@ class BeltLine(World):
 
     def step(self, count: int = 1) -> None:
         for _ in range(int(count)):
+            if self.interruptible and interrupts.requested():
+                raise StepsInterrupted
             if self._servo is not None:
                 if self._servo_k < self._servo.steps:
                     self.arm.command(self._servo.positions[self._servo_k], self._servo.velocities[self._servo_k])

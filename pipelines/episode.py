@@ -27,7 +27,7 @@ import numpy as np
 from app.sim import pinhole
 from app.sim.objects import SpawnSchedule, plan_spawns
 from pipelines import interrupts
-from pipelines.belt_line import BeltLine
+from pipelines.belt_line import BeltLine, StepsInterrupted
 from pipelines.cell_interface import CellInterface, Encoder
 from pipelines.cell_setup import extrinsic_errors, extrinsics, make_detector
 from pipelines.faults import SpuriousDetections
@@ -120,9 +120,14 @@ class Episode:
         limit = line.steps + int(round(self.scenario.time_limit_s / line.config.time_step_s))
         log.phase = "belt running"
         line.start_belt()
-        while line.steps < limit and not line.done and not interrupts.requested():
-            controller.act()
-            self._record_passed(line, log)
+        line.interruptible = True  # a stop request ends the pick in progress at the next physics step
+        try:
+            while line.steps < limit and not line.done and not interrupts.requested():
+                controller.act()
+                self._record_passed(line, log)
+        except StepsInterrupted:
+            pass
+        line.interruptible = False
         stopped = interrupts.requested()  # SIGINT/SIGTERM under `graspdemo run`: keep what finished
         self._record_passed(line, log)
         line.step(RELEASE_SETTLE_STEPS)

@@ -1,11 +1,9 @@
 """SIGINT and SIGTERM during `graspdemo run` (a subprocess): the episode ends at its next
-controller step, its JSON (the finished picks, marked interrupted), its PNG and the summary are
+physics step, its JSON (the finished picks, marked interrupted), its PNG and the summary are
 written, one line on stderr, exit 130 / 143; interrupted while calibrating, the run ends at once
 and writes nothing."""
 
 import json
-import os
-import select
 import signal
 import subprocess
 import sys
@@ -52,7 +50,7 @@ def test_a_signal_mid_episode_keeps_what_finished(tmp_path, sig, code):
     elapsed, out, err = stop(proc, sig)
 
     assert proc.returncode == code, err
-    assert elapsed < 15.0  # the rest of one controller step, the settle, three files
+    assert elapsed < 15.0  # the settle, the JSON, PNG, summary and report (a loaded machine: generous)
     assert "Traceback" not in err and out == ""
     lines = our_lines(err)
     assert len(lines) == 1, err
@@ -69,24 +67,21 @@ def test_a_signal_mid_episode_keeps_what_finished(tmp_path, sig, code):
         "default_seed0_summary.json"]  # no temporaries
 
 
-def read_until(proc, text: bytes, timeout_s: float) -> bytes:
-    """What the process wrote on stderr up to and including ``text``."""
-    seen, deadline = b"", time.monotonic() + timeout_s
-    while text not in seen:
-        assert time.monotonic() < deadline, seen
-        ready, _, _ = select.select([proc.stderr], [], [], 0.5)
-        if ready:
-            chunk = os.read(proc.stderr.fileno(), 4096)
-            assert chunk, seen  # the process ended first
-            seen += chunk
-    return seen
+def wait_for_library(proc, name: str, timeout_s: float) -> None:
+    """Until the process has mapped a shared library whose path holds ``name`` (Linux /proc)."""
+    deadline = time.monotonic() + timeout_s
+    maps = f"/proc/{proc.pid}/maps"
+    while name not in open(maps).read():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, f"{name} not loaded in time"
+        time.sleep(0.05)
+    time.sleep(0.3)  # into the calibration's cell
 
 
 def test_a_signal_while_calibrating_ends_the_run_at_once(tmp_path):
     proc = start(tmp_path)  # calibrates in the cell first: PyBullet loads when it starts
-    early = read_until(proc, b"pybullet build time", START_TIMEOUT_S)
+    wait_for_library(proc, "pybullet", START_TIMEOUT_S)
     elapsed, out, err = stop(proc, signal.SIGINT)
-    err = early.decode() + err
 
     assert proc.returncode == 130, err
     assert elapsed < 2.0
