@@ -17,23 +17,29 @@ BASELINE_EPISODE = 1  # growth is measured from after this episode (the first lo
 def soak(scenario, episodes: int, out_dir, detector_kind: str | None = None, calibration_file: str | None = None,
          on_episode=None) -> dict:
     """Run seeds 0..episodes-1 one after another here; returns (and writes to
-    ``<out_dir>/<scenario>_soak.json``) the RSS after each episode [MB], its growth from after
-    episode BASELINE_EPISODE to the end, and whether the last episode's metrics (wall-clock fields
-    aside) equal a fresh process' run of the same seed."""
+    ``<out_dir>/<scenario>_soak.json``, after every episode) the RSS after each episode [MB], its
+    growth from after episode BASELINE_EPISODE to the end, the episodes that could not run (their
+    ValueError), and whether the last episode's metrics (wall-clock fields aside) equal a fresh
+    process' run of the same seed."""
     from pipelines.episode import run_episode
     from pipelines.sweep import _one
 
     if not isinstance(episodes, int) or episodes < BASELINE_EPISODE + 1:
         raise ValueError(f"episodes: got {episodes!r}; expected an integer >= {BASELINE_EPISODE + 1}")
     out_dir = Path(out_dir)
+    path = out_dir / f"{scenario.name}_soak.json"
     rss = [process_rss_mb()]
-    placed = []
+    placed, errors = [], []
     last = None
     for seed in range(episodes):
-        last = run_episode(scenario, seed, out_dir / "episodes", video=False, detector_kind=detector_kind,
-                           calibration_file=calibration_file)
+        try:
+            last = run_episode(scenario, seed, out_dir / "episodes", video=False, detector_kind=detector_kind,
+                               calibration_file=calibration_file)
+            placed.append(last["placed_correct_rate"])
+        except ValueError as exc:  # an episode that cannot run (e.g. its calibration): noted, the soak goes on
+            errors.append({"seed": seed, "error": str(exc)})
         rss.append(process_rss_mb())
-        placed.append(last["placed_correct_rate"])
+        write_json(path, {"scenario": scenario.name, "episodes_done": seed + 1, "rss_mb": rss, "errors": errors})
         if on_episode is not None:
             on_episode(seed, rss[-1])
     job = (scenario, episodes - 1, str(out_dir / "fresh"), False, detector_kind, calibration_file)
@@ -44,11 +50,12 @@ def soak(scenario, episodes: int, out_dir, detector_kind: str | None = None, cal
         "detector": detector_kind or scenario.detector, "calibration": "file" if calibration_file else "sim",
         "rss_mb": rss, "rss_baseline_mb": rss[BASELINE_EPISODE + 1], "rss_end_mb": rss[-1],
         "rss_growth_mb": rss[-1] - rss[BASELINE_EPISODE + 1],
-        "placed_correct_rate_mean": sum(placed) / len(placed),
-        "last_episode_identical_to_fresh_process": without_wall_clock(_comparable(last)) ==
+        "placed_correct_rate_mean": sum(placed) / len(placed) if placed else float("nan"),
+        "errors": errors,
+        "last_episode_identical_to_fresh_process": last is not None and without_wall_clock(_comparable(last)) ==
         without_wall_clock(_comparable(fresh)),
     }
-    write_json(out_dir / f"{scenario.name}_soak.json", result)
+    write_json(path, result)
     return result
 
 

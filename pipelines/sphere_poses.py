@@ -25,6 +25,7 @@ PATH_CLEARANCE_M = 0.02  # ... and along the joint paths between them
 IMAGE_MARGIN_PX = 8
 MAX_PLAN_ATTEMPTS = 200
 COPLANAR_RATIO = 0.2  # smallest / largest singular value of the centred centres must exceed this
+PLAN_DRAWS = 5  # draws of a pose set before a nearly coplanar one is refused
 IK_TOLERANCE = 1e-10  # the flange solver's, tight: the sphere centre comes from the reached pose
 HELPER_SWITCH = 0.9  # |z_axis . world z| above which the flange's x axis is built from world x
 
@@ -89,17 +90,20 @@ def sphere_region(world: World) -> tuple[np.ndarray, np.ndarray]:
 def plan_poses(world: World, count: int, rng: np.random.Generator) -> list[PlannedPose]:
     """``count`` sphere poses: farthest-point order over random candidates, each reachable, clear of
     the scenery and in the nominal view; the fourth point maximises the tetrahedron's volume so the
-    set is not coplanar. Returned in visit order. Raises ValueError if the candidates run out."""
-    chosen = _choose(world, count, rng)
-    if len(chosen) < count:
-        raise ValueError(f"calibration: found {len(chosen)} usable poses of {count} asked for; "
-                         f"widen the {world.config.robot.model} calibration_region_m (app/sim/config.py) "
-                         "or ask for fewer")
-    pts = np.array([p.centre_base_m for p in chosen])
-    sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
-    if sv[-1] < COPLANAR_RATIO * sv[0]:
-        raise ValueError(f"calibration: chosen centres are nearly coplanar (singular values {np.round(sv, 3)})")
-    return _visit_order(world, chosen)
+    set is not coplanar (a set that still is, is drawn again, up to PLAN_DRAWS times). Returned in
+    visit order. Raises ValueError if the candidates run out."""
+    for _ in range(PLAN_DRAWS):  # a nearly coplanar set is drawn again (the same generator goes on)
+        chosen = _choose(world, count, rng)
+        if len(chosen) < count:
+            raise ValueError(f"calibration: found {len(chosen)} usable poses of {count} asked for; "
+                             f"widen the {world.config.robot.model} calibration_region_m (app/sim/config.py) "
+                             "or ask for fewer")
+        pts = np.array([p.centre_base_m for p in chosen])
+        sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+        if sv[-1] >= COPLANAR_RATIO * sv[0]:
+            return _visit_order(world, chosen)
+    raise ValueError(f"calibration: the chosen centres were nearly coplanar in {PLAN_DRAWS} draws (singular "
+                     f"values of the last {np.round(sv, 3)}); ask for more poses")
 
 
 def _choose(world: World, count: int, rng: np.random.Generator) -> list[PlannedPose]:
