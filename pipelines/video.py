@@ -105,7 +105,7 @@ class EpisodeVideo:
         self._writer = imageio_ffmpeg.write_frames(
             str(self.path), (W, H), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
             quality=None, macro_block_size=16, ffmpeg_log_level="error",
-            output_params=["-movflags", "+faststart", "-crf", str(X264_CRF), "-preset", X264_PRESET])
+            output_params=["-movflags", "+faststart", "-crf", str(X264_CRF), "-preset", X264_PRESET, "-threads", "1"])
         self._writer.send(None)
         self.frames = 0
         self.frame = np.zeros((H, W, 3), dtype=np.uint8)  # every frame is composed here, then piped as it is
@@ -151,37 +151,44 @@ class EpisodeVideo:
         self.frames += 1
 
     def _draw_inset(self, cv2, obs) -> None:
-        """The camera frame with its detections, resized into the inset buffer."""
+        """The camera frame with its detections into the inset buffer: masks tinted at the frame's
+        resolution, then outlines, labels, grasp points and jaw lines drawn at the inset's."""
         view = obs.rgb.copy()
         H, W = view.shape[:2]
-        for det, grasp in zip(obs.detections, obs.grasps):
+        iw, ih = self.layout.inset_px
+        k = iw / W  # frame pixels to inset pixels
+        shown = [(d, g) for d, g in zip(obs.detections, obs.grasps) if d.mask.shape == (H, W) and d.mask.any()]
+        for det, _ in shown:
             colour = np.array(self.colours.get(det.class_name, (255, 255, 255)), dtype=np.float32)
-            mask = det.mask
-            if mask.shape != (H, W) or not mask.any():
-                continue
-            view[mask] = ((1 - MASK_ALPHA) * view[mask] + MASK_ALPHA * colour).astype(np.uint8)
-            x0, y0 = int(det.box_xyxy[0]), int(det.box_xyxy[1])
-            cv2.putText(view, f"{det.class_name} {det.score:.2f}", (x0, max(12, y0 - 4)), FONT, 0.45,
-                        tuple(int(c) for c in colour), 1, cv2.LINE_AA)
+            view[det.mask] = ((1 - MASK_ALPHA) * view[det.mask] + MASK_ALPHA * colour).astype(np.uint8)
+        self._inset[:] = cv2.resize(view, (iw, ih), interpolation=cv2.INTER_AREA)
+        for det, grasp in shown:
+            colour = tuple(int(c) for c in self.colours.get(det.class_name, (255, 255, 255)))
+            small = cv2.resize(det.mask.astype(np.uint8), (iw, ih), interpolation=cv2.INTER_NEAREST)
+            contours, _ = cv2.findContours(small, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            cv2.drawContours(self._inset, contours, -1, colour, 1, cv2.LINE_AA)
+            x0, y0 = int(det.box_xyxy[0] * k), int(det.box_xyxy[1] * k)
+            _label(cv2, self._inset, f"{det.class_name} {det.score:.2f}", (x0, max(14, y0 - 6)), 0.45, colour,
+                   (20, 20, 24))
             if grasp is not None:
-                self._draw_grasp(cv2, view, grasp, obs)
-        self._inset[:] = cv2.resize(view, self.layout.inset_px, interpolation=cv2.INTER_AREA)
+                self._draw_grasp(cv2, self._inset, grasp, obs, k)
 
     @staticmethod
-    def _draw_grasp(cv2, view: np.ndarray, grasp, obs) -> None:
+    def _draw_grasp(cv2, image: np.ndarray, grasp, obs, scale: float) -> None:
         """The grasp point (a cross) and the jaw line: the closing axis (TCP y) through it, as long
-        as the object is wide plus the jaws' clearance, through the calibrated camera pose."""
+        as the object is wide plus the jaws' clearance, projected through the calibrated camera
+        pose and K, then ``scale``d to ``image``."""
         T = grasp.T_base_tcp
         half = grasp.width_m / 2 + 0.015
         ends = np.array([T[:3, 3], T[:3, 3] - half * T[:3, 1], T[:3, 3] + half * T[:3, 1]])
         uv, z = pinhole.project(obs.K, pinhole.transform_points(obs.T_cam_base, ends))
         if not np.all(z > 0):
             return
-        (cu, cv), a, b = (tuple(int(round(x)) for x in p) for p in uv)
-        cv2.line(view, a, b, (255, 255, 255), 2, cv2.LINE_AA)
-        cv2.circle(view, a, 3, (255, 255, 255), -1)
-        cv2.circle(view, b, 3, (255, 255, 255), -1)
-        cv2.drawMarker(view, (cu, cv), (255, 40, 40), cv2.MARKER_CROSS, 12, 2)
+        (cu, cv), a, b = (tuple(int(round(x * scale)) for x in p) for p in uv)
+        cv2.line(image, a, b, (255, 255, 255), 2, cv2.LINE_AA)
+        cv2.circle(image, a, 3, (255, 255, 255), -1)
+        cv2.circle(image, b, 3, (255, 255, 255), -1)
+        cv2.drawMarker(image, (cu, cv), (255, 40, 40), cv2.MARKER_CROSS, 12, 2)
 
     def _draw_panel(self, cv2, state: FrameState, x0: int, y0: int) -> None:
         L, f, s = self.layout, self.frame, self.layout.scale

@@ -52,14 +52,22 @@ def render_rgbd(sim: BulletClient, renderer: str, view_gl: list[float], projecti
 
 def render_rgb(sim: BulletClient, renderer: str, view_gl: list[float], projection_gl: list[float], width_px: int,
                height_px: int) -> np.ndarray:
-    """One getCameraImage call for colour only: rgb (H, W, 3) uint8. No segmentation pass (through
-    EGL that is a second render of the scene) and no depth conversion: for pictures, not sensors."""
+    """One getCameraImage call for colour only: rgb (H, W, 3) uint8, for pictures, not sensors. No
+    segmentation pass and no depth conversion; through EGL, projective-texture mode with this
+    camera as its own projector, in which PyBullet's OpenGL renderer skips the 4096 x 4096
+    shadow-map pass it draws before every other frame (measured: 0.033 s instead of 0.058 s at
+    864 x 676 on llvmpipe). Untextured bodies look the same, without cast shadows."""
     p = sim.p
-    flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
+    if renderer == "egl":
+        options = {"renderer": p.ER_BULLET_HARDWARE_OPENGL,
+                   "flags": p.ER_NO_SEGMENTATION_MASK | p.ER_USE_PROJECTIVE_TEXTURE,
+                   "projectiveTextureView": view_gl, "projectiveTextureProj": projection_gl}
+    else:
+        options = {"renderer": p.ER_TINY_RENDERER, "flags": p.ER_NO_SEGMENTATION_MASK}
     with native_output_silenced():
-        _, _, rgba, _, _ = p.getCameraImage(
-            width_px, height_px, view_gl, projection_gl, renderer=flag, lightDirection=list(LIGHT_DIRECTION),
-            shadow=0, flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=sim.id)
+        _, _, rgba, _, _ = p.getCameraImage(width_px, height_px, view_gl, projection_gl,
+                                            lightDirection=list(LIGHT_DIRECTION), shadow=0, physicsClientId=sim.id,
+                                            **options)
     return np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)[..., :3]
 
 
