@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/graspdemo run --scenario default --out out/demo
+	$(BIN)/graspdemo run --scenario default --out out/demo --rerun
 
 lint: $(STAMP)
 	$(BIN)/ruff check graspdemo app detectors pipelines tests

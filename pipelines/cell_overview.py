@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 
 from app.paths import REPO_ROOT
-from app.sim import CellConfig, SpawnSchedule, World, pinhole
+from app.sim import CellConfig, World, pinhole
 from app.sim.arm import top_down_pose
 from app.sim.camera import render_rgbd
 
@@ -24,7 +24,8 @@ OVERVIEW_ELEVATION_DEG = 50.0  # the viewing direction above the floor plan
 OVERVIEW_MARGIN = 0.04  # share of the half-width and half-height kept free at the frame's edges
 ARM_HEADROOM_M = 0.25  # above the arm's joints at home, for the links around them
 OVERVIEW_SIZE_PX = (960, 720)
-SETTLE_STEPS = 1200  # objects flow onto the belt before the picture is taken
+SETTLE_STEPS = 1200  # the belt carries the objects on before the picture is taken
+OVERVIEW_OBJECTS, OVERVIEW_SPACING_M = 8, 0.35
 
 
 def cell_points(world) -> np.ndarray:
@@ -111,7 +112,10 @@ def render_overview(out, seed: int = 0) -> dict:
     import cv2
 
     with World(CellConfig(), rng=np.random.default_rng(seed)) as world:
-        world.schedule(SpawnSchedule(count=8, spacing_m=0.35))
+        c = world.conveyor
+        for i in range(OVERVIEW_OBJECTS):  # along the belt from its feed end, the classes in turn
+            world.spawn(world.config.classes[i % len(world.config.classes)],
+                        c.spawn_point[:2] + OVERVIEW_SPACING_M * i * c.direction[:2])
         world.step(SETTLE_STEPS)
         move = world.arm.move_to_pose(top_down_pose(world.conveyor.pick_point + [0.0, 0.0, 0.35]))
         frame = world.camera.render(world.steps)
@@ -125,7 +129,9 @@ def render_overview(out, seed: int = 0) -> dict:
         overview = cv2.cvtColor(overview, cv2.COLOR_RGB2BGR)
         u, v = (int(round(x)) for x in eye_uv[0])
         cv2.circle(overview, (u, v), 10, (0, 0, 255), 2)
-        cv2.putText(overview, "RGB-D camera", (u + 14, v + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 2)
+        (text_w, _), _ = cv2.getTextSize("RGB-D camera", cv2.FONT_HERSHEY_SIMPLEX, 0.6, 2)
+        x = u + 14 if u + 14 + text_w < W else u - 14 - text_w  # the label inside the picture
+        cv2.putText(overview, "RGB-D camera", (x, v + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 2)
         pick_uv, _ = pinhole.project(K_view, pinhole.transform_points(np.linalg.inv(T_view), world.conveyor.pick_point))
         pu, pv = (int(round(x)) for x in pick_uv[0])
         cv2.drawMarker(overview, (pu, pv), (0, 200, 255), cv2.MARKER_TILTED_CROSS, 14, 2)
