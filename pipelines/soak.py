@@ -42,7 +42,7 @@ def soak(scenario, episodes: int, out_dir, detector_kind: str | None = None, cal
         write_json(path, {"scenario": scenario.name, "episodes_done": seed + 1, "rss_mb": rss, "errors": errors})
         if on_episode is not None:
             on_episode(seed, rss[-1])
-    job = (scenario, episodes - 1, str(out_dir / "fresh"), False, detector_kind, calibration_file)
+    job = (scenario, episodes - 1, str(out_dir / "fresh"), False, detector_kind, calibration_file, False)
     with multiprocessing.get_context("spawn").Pool(1) as pool:
         fresh = pool.apply(_one, (job,))
     result = {
