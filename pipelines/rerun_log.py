@@ -18,6 +18,9 @@ robot base frame (``world``, z up):
 - ``robot/joints/<name>``: the arm's measured joint positions [rad], scalars, ``video.fps`` a second;
 - ``events``: each attempt, each object's outcome and the episode's end, as text log lines.
 
+The file also carries the viewer's default layout: the 3D view beside the camera's view, the
+joints and the events, on the ``sim_time`` timeline.
+
 Images are compressed (JPEG, PNG depth) and clouds decimated to at most CLOUD_POINTS per object,
 so that the default episode's file stays within a few tens of MB. rerun is imported here only:
 runs without ``--rerun`` never load it. The file format goes with the viewer's version: open it
@@ -38,6 +41,7 @@ TRAIL_S = 4.0  # the TCP path shown behind the TCP [s]
 JOINT_BATCH = 256  # joint samples sent together (one chunk)
 JAW_DEPTH_M = 0.04  # the jaw box's height along the approach axis [m]
 JAW_THICKNESS_M = 0.012  # ... and along the jaw faces, per finger [m]
+BELT_SLAB_M = 0.04  # the belt drawn as a slab this thick under its carrying surface [m]
 CLASS_COLOURS = ((255, 200, 0), (0, 200, 255), (255, 80, 200), (120, 255, 90), (255, 140, 60), (170, 120, 255))
 CALIBRATED_COLOUR = (80, 200, 255)
 TRUE_COLOUR = (255, 120, 60)
@@ -72,6 +76,21 @@ class RerunLog:
         self._joints: list[tuple[float, np.ndarray]] = []
         self._trail: list[tuple[float, np.ndarray]] = []
         self._static(world, np.asarray(T_base_cam, dtype=float))
+        self.rec.send_blueprint(self._layout())
+
+    def _layout(self):
+        """The viewer's default layout: the cell in 3D, beside the camera's view, the joints and
+        the events."""
+        import rerun.blueprint as rrb
+
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(name="cell (robot base frame)", origin="world"),
+                rrb.Vertical(rrb.Spatial2DView(name="cell camera", origin="world/camera"),
+                             rrb.TimeSeriesView(name="joints [rad]", origin="robot/joints"),
+                             rrb.TextLogView(name="events", origin="events"), row_shares=[3, 2, 2]),
+                column_shares=[3, 2]),
+            rrb.TimePanel(timeline=TIMELINE), collapse_panels=True)
 
     # -- the scene ------------------------------------------------------------------------------
     def _static(self, world, T_base_cam: np.ndarray) -> None:
@@ -80,9 +99,9 @@ class RerunLog:
         c = world.conveyor
         if c is not None:
             centre = c.pick_point - c.config.pick_offset_m * c.direction
-            half_h = c.pick_point[2] / 2
+            half_h = BELT_SLAB_M / 2
             yaw = np.arctan2(c.direction[1], c.direction[0])
-            rec.log("world/belt", rr.Boxes3D(centers=[[centre[0], centre[1], half_h]],
+            rec.log("world/belt", rr.Boxes3D(centers=[[centre[0], centre[1], c.pick_point[2] - half_h]],
                                              half_sizes=[[c.config.length_m / 2, c.config.width_m / 2, half_h]],
                                              rotation_axis_angles=[rr.RotationAxisAngle([0, 0, 1], radians=yaw)],
                                              colors=[(90, 90, 100)], labels=["belt"]), static=True)
