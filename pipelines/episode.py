@@ -9,8 +9,8 @@ The roles, as dm_control separates them:
 - the **controller** (pipelines/tracking_controller.py or pipelines/pick_controller.py, by
   ``belt.mode``; planning in pipelines/pick_planner.py and pipelines/belt_sync.py): the pick
   cycle, from the sensors of pipelines/cell_interface.py only;
-- the **recorder** (pipelines/recorder.py): the metrics JSON after every pick, the video and the
-  summary PNG.
+- the **recorder** (pipelines/recorder.py): the metrics JSON after every pick, the video, the
+  Rerun recording (``rerun=True``) and the summary PNG.
 
 Calibration comes first (scenario ``[calibration]``): in the cell with the sphere tool, or from a
 calibration file (pipelines/cell_setup.py). One seeded generator drives the episode.
