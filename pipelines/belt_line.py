@@ -100,6 +100,7 @@ class BeltLine(World):
         self.passed: list[int] = []  # objects that went past the reachable window, in order
         self.fell: list[int] = []  # objects that fell to the floor outside the bins, in order
         self._on_floor: set[int] = set()
+        self._binned: set[int] = set()  # objects seen inside a bin: the watch no longer follows them
         self.serials: dict[int, int] = {}
         self.serials_seen: list[int] = []
         self.spawned: list = []
@@ -208,6 +209,7 @@ class BeltLine(World):
     def remove(self, body: int) -> None:
         with self.truth():
             super().remove(body)
+        self._binned.discard(body)  # the id may come back for a new object
 
     # -- bin changes ------------------------------------------------------------------------
     def request_bin_change(self, name: str) -> None:
@@ -271,10 +273,16 @@ class BeltLine(World):
             self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
         blocked = False
         for body in sorted(self.objects):
+            if body in self._binned:
+                continue
             position = self.object_pose(body)[:3, 3]  # one pose query per body and step
+            if any(b.contains(position) for b in self.bins.values()):
+                self._binned.add(body)  # in a bin: the scorer reads it there; it may sleep once at rest
+                self.allow_sleep(body)
+                continue
             along, up = self._along_of(position)
-            if position[2] < FLOOR_BAND_M:  # in a bin, or on the floor
-                if body not in self._on_floor and not any(b.contains(position) for b in self.bins.values()):
+            if position[2] < FLOOR_BAND_M:  # on the floor (not in a bin: see above)
+                if body not in self._on_floor:
                     self._on_floor.add(body)  # kept (a removed body's id would be reused)
                     self.fell.append(body)
                 continue

@@ -166,6 +166,12 @@ class World:
         self.sim.p.removeBody(body, physicsClientId=self.sim.id)
         self.objects.pop(body, None)
 
+    def allow_sleep(self, body: int) -> None:
+        """Let the physics engine deactivate ``body`` while it rests (Bullet's sleeping: it wakes
+        when something touches it); a pile of resting objects then costs almost no solver time."""
+        p = self.sim.p
+        p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=self.sim.id)
+
     def object_pose(self, body: int) -> np.ndarray:
         """T_base_object (4, 4) of an object's base frame."""
         return self.sim.link_pose(body, -1)
