@@ -134,8 +134,10 @@ class LineController:
     def drop_point(self, class_name: str, grasp, check: bool = True) -> tuple[np.ndarray, str]:
         """(TCP release point (3,) [m], bin name) for an object of the detected class held by
         ``grasp`` (the perceived grasp it was picked with: its top, width and length): over the
-        next place of the fill pattern (pipelines/bin_fill.py) of the fullest bin of its class that
-        is ready and has room (ties: the first), as low as :meth:`_can_release_at` accepts (``check``; see
+        next place of the fill pattern (pipelines/bin_fill.py) of the first bin of its class that
+        is ready and has room (the first is the nearest in the shipped layouts; the others stand in
+        while it is changed, and are sent to be emptied as soon as the first takes over again, so
+        that each is empty when it is next needed), as low as :meth:`_can_release_at` accepts (``check``; see
         :meth:`_reachable_place`). A bin found full is sent for a change; with none ready, the arm
         waits holding the object."""
         footprint = float(np.hypot(grasp.width_m, grasp.length_m))
@@ -144,10 +146,10 @@ class LineController:
         hang = float(grasp.T_base_tcp[2, 3]) - belt_top  # the TCP above the object's bottom
         waited = 0
         while True:
-            usable = [name for name in self.bins_for(class_name) if self._bin_usable(name)]
-            # The fullest first: one bin fills while the others stay empty, so a bin found full
-            # hands over to an empty one, which takes the longest to fill while it is changed.
-            for name in sorted(usable, key=lambda n: -self.fills[n].count):
+            ranked = self.bins_for(class_name)
+            for rank, name in enumerate(ranked):
+                if not self._bin_usable(name):
+                    continue
                 fill = self.fills[name]
                 reachable = (lambda point, b=self.cell.bins[name]: self._can_release_at(point, b, hang, footprint)) \
                     if check else None
@@ -159,6 +161,9 @@ class LineController:
                 fill.commit(placement, height)
                 if fill.plan(footprint, height) is None:  # the next one of this size would not fit
                     self._change_bin(name)
+                for later in ranked[rank + 1:]:  # a stand-in used during a change goes to be emptied
+                    if self.fills[later].count and self._bin_usable(later):
+                        self._change_bin(later)
                 self.placed_in[name] = self.placed_in.get(name, 0) + 1
                 self.log.bin_wait_s += waited * self.cell.time_step_s
                 return point, name

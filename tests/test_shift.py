@@ -19,14 +19,14 @@ def test_duration_sets_the_count_from_the_arrival_rate_and_allows_the_tail():
 
 
 def test_full_bins_are_changed_and_their_objects_stay_counted(tmp_path):
-    s = load_scenario("shift").replace(detector="oracle", bins={"capacity": 2, "changeover_s": 8.0}).with_duration(36.0)
+    s = load_scenario("shift").replace(detector="oracle", bins={"capacity": 2, "changeover_s": 4.0}).with_duration(40.0)
     m = run_episode(s, seed=1, out_dir=tmp_path, video=False)
     assert m["objects"] == s.objects.count >= 6
     assert m["placed_correct"] == m["objects"]
     assert m["bin_changes"] >= 2 and m["bin_wait_s"] == 0.0  # a class' second bin takes over meanwhile
     for change in m["bin_change_log"]:
-        assert change["done_s"] - change["requested_s"] == pytest.approx(8.0, abs=0.01)
-        assert change["objects"] == 2
+        assert change["done_s"] - change["requested_s"] == pytest.approx(4.0, abs=0.01)
+        assert 1 <= change["objects"] <= 2  # full, or a stand-in sent to be emptied
     placed_in = {}
     for p in m["picks"]:
         placed_in[p["placed_bin"]] = placed_in.get(p["placed_bin"], 0) + 1
