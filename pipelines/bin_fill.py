@@ -6,8 +6,8 @@ of the pile over a grid of RESOLUTION_M cells. A new object goes where its footp
 circumscribed square of its measured top, so a turn in the fingers cannot make it wider, plus
 GAP_M) fits inside the walls with WALL_MARGIN_M to spare and comes to rest lowest, and among
 those on the flattest support, then the first in row order: the floor fills row by row, then
-the next layer. A bin is full when no position keeps the object's top RIM_MARGIN_M below the
-rim (or when ``capacity`` objects are in).
+the next layer. A bin is full when no position keeps the object's top RIM_MARGIN_M, and half its
+height, below the rim (or when ``capacity`` objects are in).
 
 The release height: the object's bottom DROP_M above where it will come to rest, but never
 lower than RIM_CLEAR_M above the rim (the carry does not reach into the bin), so the drop shrinks
@@ -25,7 +25,8 @@ from numpy.lib.stride_tricks import sliding_window_view
 RESOLUTION_M = 0.01  # the height map's cell
 WALL_MARGIN_M = 0.025  # footprints keep this clear of the walls (release error, a bounce)
 GAP_M = 0.015  # ... and this clear of each other
-RIM_MARGIN_M = 0.02  # no object's top above the rim minus this
+RIM_MARGIN_M = 0.02  # no object's top above the rim minus this,
+TOP_BELOW_RIM_SHARE = 0.5  # ... nor above the rim minus this share of its height (a tall one that tips stays in)
 DROP_M = 0.02  # release with the object's bottom this far above where it comes to rest
 RIM_CLEAR_M = 0.03  # ... but at least this far above the rim
 LEVEL_STEP_M = 0.01  # rest heights this close count as one layer (then the flattest, then row order)
@@ -79,7 +80,7 @@ class BinFill:
         windows = sliding_window_view(self.heights, (k, k))
         rest = windows.max(axis=(2, 3))
         unevenness = rest - windows.min(axis=(2, 3))
-        room = self.rim_z - RIM_MARGIN_M - self.floor_z
+        room = self.rim_z - max(RIM_MARGIN_M, TOP_BELOW_RIM_SHARE * height_m) - self.floor_z
         fits = rest + height_m <= room + 1e-9
         level = np.where(fits, np.floor(rest / LEVEL_STEP_M + 1e-9), np.inf).ravel()
         flat = np.where(fits, np.floor(unevenness / LEVEL_STEP_M + 1e-9), np.inf).ravel()

@@ -162,7 +162,7 @@ class LineController:
                 if fill.plan(footprint, height) is None:  # the next one of this size would not fit
                     self._change_bin(name)
                 for later in ranked[rank + 1:]:  # a stand-in used during a change goes to be emptied
-                    if self.fills[later].count and self._bin_usable(later):
+                    if self._bin_usable(later) and self.fills[later].count:
                         self._change_bin(later)
                 self.placed_in[name] = self.placed_in.get(name, 0) + 1
                 self.log.bin_wait_s += waited * self.cell.time_step_s

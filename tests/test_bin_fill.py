@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipelines.bin_fill import DROP_M, GAP_M, RIM_CLEAR_M, RIM_MARGIN_M, WALL_MARGIN_M, BinFill
+from pipelines.bin_fill import DROP_M, GAP_M, RIM_CLEAR_M, RIM_MARGIN_M, TOP_BELOW_RIM_SHARE, WALL_MARGIN_M, BinFill
 
 INNER, FLOOR, RIM = (0.46, 0.46), 0.02, 0.30
 
@@ -28,7 +28,7 @@ def test_equal_boxes_fill_the_floor_row_by_row_then_the_next_layer():
     placed = fill_with(fill, side, 0.08)
     per_row = int((INNER[0] - 2 * WALL_MARGIN_M) // (side + GAP_M))
     per_layer = per_row * per_row
-    layers = int((RIM - RIM_MARGIN_M - FLOOR) // 0.08)
+    layers = int((RIM - max(RIM_MARGIN_M, TOP_BELOW_RIM_SHARE * 0.08) - FLOOR + 1e-9) // 0.08)
     assert len(placed) == per_layer * layers == fill.capacity_for(side, 0.08)
     rests = [round(p.rest_z - FLOOR, 6) for p in placed]
     assert rests == sorted(rests)  # never a layer before the one below is complete
@@ -49,7 +49,7 @@ def test_any_sequence_stays_inside_the_walls_below_the_rim_and_never_overlaps_on
             continue
         half = footprint / 2
         assert np.all(np.abs(p.xy) + half <= np.array(INNER) / 2 - WALL_MARGIN_M + 1e-9)
-        assert p.rest_z + height <= RIM - RIM_MARGIN_M + 1e-9
+        assert p.rest_z + height <= RIM - max(RIM_MARGIN_M, TOP_BELOW_RIM_SHARE * height) + 1e-9
         assert p.release_z == pytest.approx(max(p.rest_z + DROP_M, RIM + RIM_CLEAR_M))
         for q, q_size, q_height in placed:  # an object is never inside another one's volume
             apart = np.max(np.abs(p.xy - q.xy)) >= (footprint + q_size) / 2 - 1e-9
