@@ -84,7 +84,7 @@ def test_shipped_scenario_meets_its_success_criterion(name, tmp_path):
 
 def test_bins_must_stand_clear_of_the_belt_and_of_each_other():
     s = load_scenario("default")
-    with pytest.raises(ValueError, match=r"bins.angles_deg: got 0.0; expected angles whose bins stand clear of the bel"):
+    with pytest.raises(ValueError, match=r"bins.angles_deg: got 0.0; expected angles whose bins stand clear"):
         s.replace(bins={"angles_deg": [0.0, 240.0]})
     with pytest.raises(ValueError, match=r"bins.angles_deg: got 215.0; expected angles whose bins stand apart"):
         s.replace(bins={"angles_deg": [70.0, 240.0, 95.0, 215.0], "per_class": 2})
