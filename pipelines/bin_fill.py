@@ -2,12 +2,12 @@
 
 The controller knows only what it put in: for each release, the object's measured footprint and
 height (from the point cloud it was grasped by) and where it let go. The model keeps the height
-of the pile over a grid of RESOLUTION_M cells. A new object goes where its footprint (the
-circumscribed square of its measured top, so a turn in the fingers cannot make it wider, plus
-GAP_M) fits inside the walls with WALL_MARGIN_M to spare and comes to rest lowest, and among
+of the pile over a grid of RESOLUTION_M cells. A new object goes where its footprint (a square
+of the longer side of its measured top, plus GAP_M) fits inside the walls with WALL_MARGIN_M to
+spare and comes to rest lowest, and among
 those on the flattest support, then the first in row order: the floor fills row by row, then
-the next layer. A bin is full when no position keeps the object's top RIM_MARGIN_M, and half its
-height, below the rim (or when ``capacity`` objects are in).
+the next layer. A bin is full when no position keeps the object's top RIM_MARGIN_M, and a
+quarter of its height, below the rim (or when ``capacity`` objects are in).
 
 The release height: the object's bottom DROP_M above where it will come to rest, but never
 lower than RIM_CLEAR_M above the rim (the carry does not reach into the bin), so the drop shrinks
@@ -25,8 +25,8 @@ from numpy.lib.stride_tricks import sliding_window_view
 RESOLUTION_M = 0.01  # the height map's cell
 WALL_MARGIN_M = 0.025  # footprints keep this clear of the walls (release error, a bounce)
 GAP_M = 0.015  # ... and this clear of each other
-RIM_MARGIN_M = 0.02  # no object's top above the rim minus this,
-TOP_BELOW_RIM_SHARE = 0.5  # ... nor above the rim minus this share of its height (a tall one that tips stays in)
+RIM_MARGIN_M = 0.05  # no object's top above the rim minus this,
+TOP_BELOW_RIM_SHARE = 0.25  # ... nor above the rim minus this share of its height (a tall one that tips stays in)
 DROP_M = 0.02  # release with the object's bottom this far above where it comes to rest
 RIM_CLEAR_M = 0.03  # ... but at least this far above the rim
 LEVEL_STEP_M = 0.01  # rest heights this close count as one layer (then the flattest, then row order)
@@ -66,8 +66,8 @@ class BinFill:
         self.count = 0
 
     def plan(self, footprint_m: float, height_m: float) -> Placement | None:
-        """Where an object of ``footprint_m`` (the longer of its measured top's width and length,
-        or their diagonal) and ``height_m`` [m] goes now; None when the bin has no room for it."""
+        """Where an object of ``footprint_m`` (the longer of its measured top's width and length)
+        and ``height_m`` [m] goes now; None when the bin has no room for it."""
         return next(self.plans(footprint_m, height_m), None)
 
     def plans(self, footprint_m: float, height_m: float):

@@ -140,7 +140,7 @@ class LineController:
         that each is empty when it is next needed), as low as :meth:`_can_release_at` accepts (``check``; see
         :meth:`_reachable_place`). A bin found full is sent for a change; with none ready, the arm
         waits holding the object."""
-        footprint = float(np.hypot(grasp.width_m, grasp.length_m))
+        footprint = float(max(grasp.width_m, grasp.length_m))
         belt_top = self.cell.belt_top_z
         height = max(float(grasp.top_z_m) - belt_top, 0.0)
         hang = float(grasp.T_base_tcp[2, 3]) - belt_top  # the TCP above the object's bottom

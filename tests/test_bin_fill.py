@@ -75,7 +75,7 @@ def test_a_bin_receives_its_capacity_of_the_largest_boxes_without_one_leaving_it
     with World(CellConfig(belt=None, classes=("box",)), rng) as world:
         b = world.bins["box"]
         fill = BinFill(b.centre_xy_m, b.inner_size_m, b.floor_height_m, b.rim_height_m)
-        size, side = 0.08, math.hypot(0.08, 0.08)
+        size, side = 0.08, 0.08  # the controller's footprint: the longer side of the measured top
         bodies = []
         while (p := fill.plan(side, size)) is not None:
             fill.commit(p, size)
@@ -83,7 +83,7 @@ def test_a_bin_receives_its_capacity_of_the_largest_boxes_without_one_leaving_it
             bodies.append(world.spawn("box", p.xy, float(rng.uniform(-0.5, 0.5)), bottom_z=p.release_z,
                                       size=(size, size, size), mass_kg=0.4).body)
             world.step(240)
-        assert len(bodies) == fill.capacity_for(side, size) >= 20
+        assert len(bodies) == fill.capacity_for(side, size) >= 30
         world.step(480)
         outside = [k for k, body in enumerate(bodies) if not b.contains(world.object_pose(body)[:3, 3])]
         assert outside == []
