@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from refusals import assert_one_refusal_line
 
 from app.calibration import check_record, read_calibration
 from app.calibration.sanity import CAMERA_REFUSE_DISTANCE_M, CAMERA_WARN_DISTANCE_M, check_calibration
@@ -146,12 +147,7 @@ def listing(folder) -> set[str]:
 @pytest.mark.parametrize("argv, message", CALIBRATE_REFUSALS)
 def test_calibrate_refusals(argv, message, files, capsys):
     before = listing(files["tmp"])
-    assert main(["calibrate", *(a.format(**files) for a in argv)]) == 2
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("graspdemo calibrate: error: ")
-    assert message.format(**files) in lines[0]
+    captured = assert_one_refusal_line("calibrate", argv, message, files, capsys)
     assert listing(files["tmp"]) == before  # no calibration file, no temporary file
     assert captured.out == ""
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from refusals import assert_one_refusal_line
 
 from app.kinematics import chain_from_urdf
 from graspdemo.cli import main
@@ -69,8 +70,6 @@ def files(tmp_path):
     return paths
 
 
-def fill(argv, files):
-    return [a.format(**files) for a in argv]
 
 
 def listing(folder) -> set[str]:
@@ -153,12 +152,7 @@ MAKE_URDF_REFUSALS = [
 
 def assert_refused(command, argv, message, files, capsys):
     before = listing(files["tmp"])
-    assert main([command, *fill(argv, files)]) == 2
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith(f"graspdemo {command}: error: ")
-    assert message.format(**files) in lines[0]
+    assert_one_refusal_line(command, argv, message, files, capsys)
     assert listing(files["tmp"]) == before  # nothing written, not even a temporary file
 
 

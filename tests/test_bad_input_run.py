@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 from cell_calibration import GRID, write_cell_calibration
+from refusals import assert_one_refusal_line
 
 from graspdemo.cli import main
 
@@ -79,8 +80,6 @@ def files(tmp_path, calibrations, monkeypatch):
     return paths
 
 
-def fill(argv, files):
-    return [a.format(**files) for a in argv]
 
 
 def listing(folder) -> dict[str, float]:
@@ -193,12 +192,7 @@ ARGPARSE_REFUSALS = [
 
 def assert_refused(command, argv, message, files, capsys):
     before = listing(files["tmp"])
-    assert main([command, *fill(argv, files)]) == 2
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith(f"graspdemo {command}: error: ")
-    assert message.format(**files) in lines[0]
+    captured = assert_one_refusal_line(command, argv, message, files, capsys)
     assert "Traceback" not in captured.err
     assert listing(files["tmp"]) == before  # nothing written or touched, not even a temporary file
     assert not Path(files["tmp"], "out").exists()
