@@ -26,6 +26,14 @@ BELOW_BELT_M = 0.05  # ... and at most this far below it (resting on the belt, n
 SAME_OBJECT_M = 0.1  # a grasp aimed within this of a body's centre (floor plan) was aimed at that body
 FLOOR_BAND_M = 0.1  # an object whose centre is this low, outside every bin, lies on the floor
 BARRIER_BEAM_M = 0.06  # the light barrier is blocked while an object's centre is this far past the pick line
+# Objects at rest in a bin are fused to it (made static): a pile of 30 awake boxes costs a physics
+# step 3-11 ms, fused 0.2 ms. Checked every REST_CHECK_STEPS; at rest = slower than these speeds
+# at REST_CHECKS checks in a row (0.5 s). A fused object still stops what lands on it; it no
+# longer moves itself.
+REST_CHECK_STEPS = 24
+REST_CHECKS = 5
+REST_SPEED_MPS = 0.005
+REST_SPIN_RAD_S = 0.05
 
 
 class StepsInterrupted(Exception):
@@ -101,6 +109,8 @@ class BeltLine(World):
         self.fell: list[int] = []  # objects that fell to the floor outside the bins, in order
         self._on_floor: set[int] = set()
         self._binned: set[int] = set()  # objects seen inside a bin: the watch no longer follows them
+        self._settling: dict[int, int] = {}  # binned, not yet fused -> checks in a row it was at rest
+        self.fused = 0  # objects fused to their bin so far
         self.serials: dict[int, int] = {}
         self.serials_seen: list[int] = []
         self.spawned: list = []
@@ -210,6 +220,7 @@ class BeltLine(World):
         with self.truth():
             super().remove(body)
         self._binned.discard(body)  # the id may come back for a new object
+        self._settling.pop(body, None)
 
     # -- bin changes ------------------------------------------------------------------------
     def request_bin_change(self, name: str) -> None:
@@ -262,7 +273,24 @@ class BeltLine(World):
             if self.on_step is not None:
                 self.on_step(self)
 
+    def _fuse_resting(self) -> None:
+        """Fuse the binned objects that have been at rest for REST_CHECKS checks to their bin."""
+        p, cid = self.sim.p, self.sim.id
+        held = self.gripper.held_body()
+        for body in list(self._settling):
+            linear, angular = p.getBaseVelocity(body, physicsClientId=cid)
+            if body == held or np.linalg.norm(linear) > REST_SPEED_MPS or np.linalg.norm(angular) > REST_SPIN_RAD_S:
+                self._settling[body] = 0
+                continue
+            self._settling[body] += 1
+            if self._settling[body] >= REST_CHECKS:
+                p.changeDynamics(body, -1, mass=0.0, physicsClientId=cid)
+                del self._settling[body]
+                self.fused += 1
+
     def _feed_and_watch(self) -> None:
+        if self._settling and self.steps % REST_CHECK_STEPS == 0:
+            self._fuse_resting()
         if self.belt_speed_mps > 0:
             if self._fed < len(self._feed) and self.belt_travel_m >= self._fed * self.spacing_m:
                 e = self._feed[self._fed]
@@ -278,6 +306,7 @@ class BeltLine(World):
             position = self.object_pose(body)[:3, 3]  # one pose query per body and step
             if any(b.contains(position) for b in self.bins.values()):
                 self._binned.add(body)  # in a bin: the scorer reads it there; it may sleep once at rest
+                self._settling[body] = 0
                 self.allow_sleep(body)
                 continue
             along, up = self._along_of(position)

@@ -37,6 +37,7 @@ ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may
 ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
+EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of its object: not tracked yet
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
 BARRIER_MUTE_M = 0.15  # belt travel the barrier ignores after a restart past an object given up on
 REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
@@ -48,6 +49,12 @@ RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
 WALL_CLEARANCE_M = 0.03  # the held object's bottom above a bin's walls while the carry passes over them
 WALL_CHECK_STRIDE = 4  # the carry path checked every this many physics steps
 BIN_WAIT_STEPS = 48  # with no bin ready, the arm holds the object and looks again after this many steps
+
+
+def touches_edge(mask: np.ndarray, margin_px: int = EDGE_PX) -> bool:
+    """Whether a mask (H, W) bool has pixels within ``margin_px`` of the frame's edge."""
+    m = margin_px
+    return bool(mask[:m].any() or mask[-m:].any() or mask[:, :m].any() or mask[:, -m:].any())
 
 
 class LineController:
@@ -74,7 +81,8 @@ class LineController:
 
         self.log.phase = "perceive"
         seen = self.cell.detect()
-        perceived = perceive(seen.detections, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m)
+        whole = [d for d in seen.detections if not touches_edge(d.mask)]  # cut off by the frame: wait for it
+        perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m)
         self.log.overlay = list(seen.detections)
         belt = self.cell.belt
         in_zone = [o for o in perceived

@@ -131,14 +131,17 @@ class BulletClient:
 
     # -- bodies and joints ----------------------------------------------------------------
     def load_urdf(self, path: str | Path, base_position=(0.0, 0.0, 0.0), base_orientation=(0.0, 0.0, 0.0, 1.0),
-                  fixed_base: bool = False, flags: int = 0, global_scaling: float = 1.0) -> int:
+                  fixed_base: bool = False, flags: int = 0, global_scaling: float = 1.0,
+                  maximal_coordinates: bool = False) -> int:
+        """``maximal_coordinates``: a one-link body as a plain rigid body (Bullet's btRigidBody)
+        instead of a Featherstone multibody: a pile of them solves several times faster."""
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"urdf: file not found: {path}")
         with native_output_silenced():
             return self.p.loadURDF(str(path), list(base_position), list(base_orientation),
                                    useFixedBase=fixed_base, flags=flags, globalScaling=float(global_scaling),
-                                   physicsClientId=self.id)
+                                   useMaximalCoordinates=maximal_coordinates, physicsClientId=self.id)
 
     def joint_indices(self, body: int) -> dict[str, int]:
         """Joint name -> joint index (PyBullet's joint index equals its child link index)."""

@@ -99,7 +99,8 @@ def create_body(sim: BulletClient, cls: ObjectClass, size, mass_kg: float, rgb, 
     if cls.shape == "mesh":
         from app.kinematics.robots import pybullet_data_path
 
-        body = sim.load_urdf(pybullet_data_path() / cls.urdf, start, quat, global_scaling=size[0])
+        body = sim.load_urdf(pybullet_data_path() / cls.urdf, start, quat, global_scaling=size[0],
+                             maximal_coordinates=True)
     else:
         rgba = [*rgb, 1.0]
         if cls.shape == "box":
@@ -113,7 +114,7 @@ def create_body(sim: BulletClient, cls: ObjectClass, size, mass_kg: float, rgb, 
         else:
             col = p.createCollisionShape(p.GEOM_SPHERE, radius=size[0], physicsClientId=sim.id)
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=size[0], rgbaColor=rgba, physicsClientId=sim.id)
-        body = p.createMultiBody(mass_kg, col, vis, start, quat, physicsClientId=sim.id)
+        body = p.createMultiBody(mass_kg, col, vis, start, quat, useMaximalCoordinates=True, physicsClientId=sim.id)
     lo, hi = (np.array(v) for v in p.getAABB(body, -1, physicsClientId=sim.id))
     extent = hi - lo
     p.changeDynamics(body, -1, mass=mass_kg, lateralFriction=cls.friction, spinningFriction=0.001,
