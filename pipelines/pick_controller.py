@@ -108,7 +108,8 @@ class LineController:
     # -- records ------------------------------------------------------------------------------
     def new_attempt(self, track) -> Attempt:
         self.log.phase = "plan"
-        return Attempt(index=len(self.log.attempts), track=track.id, class_name=track.class_name,
+        sorted_classes = {b.class_name for b in self.cell.bins.values()}
+        return Attempt(index=len(self.log.attempts), track=track.id, class_name=track.class_among(sorted_classes),
                        score=track.score, start_s_sim=self.cell.time_s)
 
     def finish(self, att: Attempt, start_wall: float, phases: dict) -> None:
@@ -249,6 +250,7 @@ class StopAndGoController(LineController):
         self.observe()
         belt = self.cell.belt
         travel, _ = self.cell.encoder.read()
+        self.tracks.forget_passed(travel, ZONE_AHEAD_M, belt.pick_point)
         candidates = sorted(self.tracks.open_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
         if not candidates:
             self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)

@@ -1,5 +1,5 @@
-"""The episode's recorder: the metrics JSON (rewritten after every pick, so a partial run keeps
-what it finished), the video (``video.fps`` frames per simulated second, pipelines/video.py), the
+"""The episode's recorder: the metrics JSON (rewritten after a pick, at most every REWRITE_EVERY_S, so a
+partial run keeps what it finished), the video (``video.fps`` frames per simulated second, pipelines/video.py), the
 Rerun recording (pipelines/rerun_log.py) and the summary PNG at the end. It observes; it decides
 nothing.
 
@@ -33,6 +33,9 @@ from pipelines.metrics import (
 )
 
 PANEL_ROWS = 24  # the video's panel lists the outcomes of the latest this many objects
+# The metrics file is rewritten after an attempt at most this often [s wall] (and at the end, or
+# when the run is stopped): an hour's records rewritten after every pick cost O(picks^2).
+REWRITE_EVERY_S = 5.0
 
 
 def output_paths(scenario, seed: int, out_dir: Path, video: bool, rerun: bool = False) -> dict[str, str]:
@@ -135,6 +138,7 @@ class EpisodeRecorder:
         self.calibration_report: dict = {}
         self.bin_wait_s = 0.0  # the controller's waits for a bin to be ready
         self.rss_start_mb = float("nan")  # at the first attempt (the detector loaded and run)
+        self._written_at = -math.inf  # when the metrics file was last rewritten (wall clock)
 
     def watch(self, detector, T_base_cam) -> WatchedDetector:
         """``detector`` as the controller will use it, its frames seen by the recorder;
@@ -267,7 +271,8 @@ class EpisodeRecorder:
                 line.score_placement(rec, body)
             else:
                 rec.outcome = {"empty": "grasp_failed", "lost": "dropped"}.get(att.result, att.result)
-        self.write(line)
+        if time.perf_counter() - self._written_at >= REWRITE_EVERY_S:
+            self.write(line)
         if self.rerun is not None:
             self.rerun.attempt(self.sim_s(line), att, self.rows.get(line.serial(body)) if body is not None else None)
         self._report_progress()
@@ -332,6 +337,7 @@ class EpisodeRecorder:
     def write(self, world, final: bool = False) -> dict:
         data = self.snapshot(world, final)
         write_json(Path(self.paths["metrics"]), data)
+        self._written_at = time.perf_counter()
         return data
 
     def write_summary_png(self, data: dict) -> None:

@@ -18,6 +18,7 @@ import numpy as np
 ASSOCIATION_M = 0.05  # a detection within this of a track (belt frame, floor plan) is that track
 DUPLICATE_M = 0.10  # an open track this close to one just picked was the same object, seen elsewhere
 MAX_UNSEEN = 2  # frames in a row that should have shown a track and did not: the object is gone
+FORGET_BEYOND_M = 0.5  # closed tracks this far past the end of the reachable window are dropped
 
 
 @dataclass
@@ -43,6 +44,12 @@ class Track:
         """The most voted class (ties: the first seen)."""
         return self.votes.most_common(1)[0][0] if self.votes else ""
 
+    def class_among(self, classes) -> str:
+        """The most voted of ``classes`` (the classes the cell has bins for), else :attr:`class_name`:
+        a cylinder voted cylinder twice and ``other`` three times goes to the cylinder bin."""
+        voted = [(n, c) for c, n in self.votes.most_common() if c in classes]
+        return voted[0][1] if voted else self.class_name
+
     @property
     def score(self) -> float:
         return float(np.mean(self.scores)) if self.scores else float("nan")
@@ -61,7 +68,8 @@ class TrackBook:
 
     def __init__(self, direction):
         self.direction = np.asarray(direction, dtype=float)
-        self.tracks: list[Track] = []
+        self.tracks: list[Track] = []  # open tracks and the closed ones still within reach
+        self.started = 0  # tracks started so far (the next track's id)
 
     def to_belt(self, T_base_tcp: np.ndarray, travel_m: float) -> np.ndarray:
         T = np.asarray(T_base_tcp, dtype=float).copy()
@@ -86,8 +94,9 @@ class TrackBook:
             T_belt = self.to_belt(obj.grasp.T_base_tcp, travel_m)
             track = self.nearest(T_belt)
             if track is None:
-                track = Track(len(self.tracks), T_belt, obj.grasp, travel_m, _direction=self.direction)
+                track = Track(self.started, T_belt, obj.grasp, travel_m, _direction=self.direction)
                 self.tracks.append(track)
+                self.started += 1
             elif track.state != "open":
                 continue  # given up or done: remembered, not refreshed
             else:
@@ -116,8 +125,13 @@ class TrackBook:
 
     def forget_passed(self, travel_m: float, beyond_along_m: float, pick_point) -> None:
         """Tracks now further than ``beyond_along_m`` downstream of ``pick_point`` are out of reach:
-        closed (they are the task's misses; the controller only stops considering them)."""
+        closed (they are the task's misses; the controller only stops considering them). Closed
+        tracks FORGET_BEYOND_M further on are dropped: nothing there can be seen again."""
+        kept = []
         for t in self.tracks:
-            if t.state == "open" and float((t.T_base_tcp(travel_m)[:3, 3] - pick_point) @ self.direction) > \
-                    beyond_along_m:
+            along = float((t.T_base_tcp(travel_m)[:3, 3] - pick_point) @ self.direction)
+            if t.state == "open" and along > beyond_along_m:
                 t.state = "passed"
+            if t.state == "open" or along <= beyond_along_m + FORGET_BEYOND_M:
+                kept.append(t)
+        self.tracks = kept

@@ -6,7 +6,7 @@ from collections import namedtuple
 import numpy as np
 
 from app.grasp import GraspPose
-from pipelines.tracks import ASSOCIATION_M, MAX_UNSEEN, TrackBook
+from pipelines.tracks import ASSOCIATION_M, FORGET_BEYOND_M, MAX_UNSEEN, TrackBook
 
 Seen = namedtuple("Seen", "grasp class_name score")
 DIRECTION = np.array([0.0, 1.0, 0.0])
@@ -74,3 +74,26 @@ def test_tracks_past_the_window_are_closed():
     assert book.tracks[0].state == "open"
     book.forget_passed(travel_m=0.32, beyond_along_m=0.51, pick_point=pick)
     assert book.tracks[0].state == "passed"
+
+
+def test_closed_tracks_far_past_the_window_are_dropped_and_ids_keep_counting():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.2)], travel_m=0.0)
+    pick = np.array([1.0, 0.0, 0.8])
+    book.forget_passed(travel_m=0.32, beyond_along_m=0.51, pick_point=pick)
+    assert [t.state for t in book.tracks] == ["passed"]
+    book.forget_passed(travel_m=0.32 + FORGET_BEYOND_M, beyond_along_m=0.51, pick_point=pick)
+    assert book.tracks == []
+    book.update([seen(1.0, 0.2)], travel_m=1.0)
+    assert [t.id for t in book.tracks] == [1] and book.started == 2
+
+
+def test_a_track_goes_to_the_most_voted_class_that_has_a_bin():
+    book = TrackBook(DIRECTION)
+    for cls in ("other", "cylinder", "other", "cylinder", "other"):
+        book.update([seen(1.0, 0.2, cls)], travel_m=0.0)
+    track = book.tracks[0]
+    assert track.class_name == "other"
+    assert track.class_among({"box", "cylinder"}) == "cylinder"
+    assert track.class_among({"box", "cylinder", "other"}) == "other"
+    assert track.class_among({"box"}) == "other"  # no vote for a sorted class: the vote stands
