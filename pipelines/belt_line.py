@@ -90,8 +90,10 @@ class GuardedObjects(dict):
 
 class BeltLine(World):
     """The cell plus what a conveyor line adds: a feeder that places the next object every
-    ``spacing_m`` of belt travel, a light barrier at the pick line (in "stop-and-go" mode the belt
-    drive's interlock stops the belt when it is blocked), a servo that plays a joint path while
+    ``spacing_m`` of belt travel (the planned events of app.sim.objects.plan_spawns, built-in
+    classes and the cell's models alike, each with its drawn model, scale or size, and mass), a
+    light barrier at the pick line (in "stop-and-go" mode the belt drive's interlock stops the
+    belt when it is blocked), a servo that plays a joint path while
     anything else steps the world, and an observer called after every physics step (the video)."""
 
     def __init__(self, config, rng: np.random.Generator, events, spacing_m: float, mode: str,
@@ -296,7 +298,7 @@ class BeltLine(World):
                 e = self._feed[self._fed]
                 xy = self.conveyor.spawn_point[:2] + e.across_m * self.conveyor.lateral[:2]
                 self.spawned.append(self.spawn(e.class_name, xy, e.yaw_rad, size=e.size, mass_kg=e.mass_kg,
-                                               rgb=e.rgb))
+                                               rgb=e.rgb, model=e.model))
                 self._fed += 1
             self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
         blocked = False

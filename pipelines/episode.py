@@ -89,7 +89,7 @@ class Episode:
         T_base_cam, log.calibration_report = calibrate(s, self.seed, self.calibration_file)
         schedule = SpawnSchedule(count=s.objects.count, spacing_m=s.objects.spacing_m, classes=s.objects.classes,
                                  lateral_jitter_m=s.objects.lateral_jitter_m)
-        events = plan_spawns(schedule, cell.classes, s.belt.speed_mps, cell.time_step_s, rng)
+        events = plan_spawns(schedule, cell.classes, s.belt.speed_mps, cell.time_step_s, rng, models=cell.models)
         # From here a first signal only sets interrupts' flag; _loop ends the episode at its next step.
         with interrupts.deferred(), BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.mode, log.on_step,
                                              guard=self.guard) as line:

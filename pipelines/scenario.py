@@ -10,6 +10,7 @@ raise ValueError naming the key (``belt.speed_mps``), the value and the valid ch
     [belt]         speed_mps, mode ("tracking" | "stop-and-go"), encoder_noise_m, pick_offset_m, centre_xy_m,
                    top_height_m
     [objects]      count, classes, spacing_m, lateral_jitter_m
+    [[objects.models]]  one table per object file: path, class, scale, mass_kg, friction (below)
     [bins]         classes (in angle order), angles_deg, radius_m, height_m, per_class, changeover_s, capacity
     [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
     [grasp]        approach_height_m, lift_height_m, descend_speed_mps, force_n, retries, fingertip_clearance_m
@@ -17,12 +18,28 @@ raise ValueError naming the key (``belt.speed_mps``), the value and the valid ch
     [faults]       spurious_detections_per_frame
     [success]      min_placed_correct_rate, max_mean_cycle_s_sim, max_missed
 
+Objects from files: each ``[[objects.models]]`` table adds one model to the class it names.
+
+    path      an OBJ or STL mesh or a one-link URDF; relative to the scenario file, or
+              "pybullet_data:REL" inside the installed pybullet_data folder (required)
+    class     the class it is sorted as: a new name, or a built-in one it then replaces (required)
+    scale     uniform scale, a number or [low, high] drawn per object (default 1; mesh units: m)
+    mass_kg   [kg], a number or [low, high] drawn per object (default 0.2)
+    friction  lateral friction coefficient (default 0.8)
+
+``objects.classes`` and ``bins.classes`` may then name the class; a class with several models
+draws one uniformly per object (seeded). Refused on load, each with one line naming the key: a
+missing file, an unreadable or empty mesh, one that encloses no volume, and an object whose
+narrowest horizontal side at its largest scale does not fit the open jaws (app.sim.object_models).
+
 See docs/episodes.md for each field's meaning and units.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +56,7 @@ from app.sim.config import (
     GripperConfig,
     RobotConfig,
 )
+from app.sim.object_models import PYBULLET_DATA_PREFIX, ObjectModel, measure_model
 from app.sim.objects import OBJECT_CLASSES
 from pipelines.toml_schema import build, check_in, check_range, fail, to_plain
 
@@ -50,6 +68,11 @@ MAX_TIME_LIMIT_S = 36000.0  # ten simulated hours
 MAX_OBJECTS = 20000  # objects in one episode (an hour at the default feed is about 1,260)
 CALIBRATION_MODES = ("sim", "file")
 MAX_VIDEO_FPS = 60.0  # frames per simulated second (the physics runs at 240 steps per second)
+MAX_MODELS = 50  # [[objects.models]] tables in one scenario
+MODEL_SCALE_RANGE = (1e-4, 1e3)
+MODEL_MASS_RANGE_KG = (0.001, 5.0)  # the grip holds about 16 kg at 100 N and friction 0.8; arm loads stay small
+MODEL_FRICTION_RANGE = (0.05, 2.0)
+CLASS_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,39}")  # names bins and output columns
 
 
 @dataclass(frozen=True)
@@ -107,24 +130,91 @@ class BeltSpec:
         check_range(f"{p}.encoder_noise_m", self.encoder_noise_m, 0.0, 0.01)
 
 
+def _as_range(value) -> tuple[float, float]:
+    return (float(value), float(value)) if isinstance(value, int | float) else tuple(value)
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """One object file (see the module docstring): ``path`` as written (a relative one was made
+    relative to the scenario file on load), its ``class`` (TOML key; ``class_name`` here), scale
+    and mass_kg (a number or [low, high]), friction. Checked, then measured once, on load
+    (app.sim.object_models.measure_model)."""
+
+    path: str = ""
+    class_name: str = field(default="", metadata={"toml": "class"})
+    scale: float | tuple[float, float] = 1.0
+    mass_kg: float | tuple[float, float] = 0.2
+    friction: float = 0.8
+
+    def check(self, p: str) -> None:
+        if not self.path:
+            fail(f"{p}.path", self.path, "the object's file: an OBJ, STL or URDF path (relative to the scenario "
+                 f"file, or {PYBULLET_DATA_PREFIX}REL)")
+        if not CLASS_NAME.fullmatch(self.class_name):
+            fail(f"{p}.class", self.class_name, "a class name: 1 to 40 letters, digits, '_', '-' or '.', "
+                 "e.g. \"other\" or \"bracket\"")
+        for key, value, (lo, hi) in (("scale", self.scale, MODEL_SCALE_RANGE),
+                                     ("mass_kg", self.mass_kg, MODEL_MASS_RANGE_KG)):
+            low, high = _as_range(value)
+            shown = list(value) if isinstance(value, tuple) else value
+            for v in (low, high):
+                if not (lo <= v <= hi):
+                    fail(f"{p}.{key}", shown, f"a number in [{lo:g}, {hi:g}], or [low, high] within it")
+            if low > high:
+                fail(f"{p}.{key}", shown, "[low, high] with low <= high")
+        check_range(f"{p}.friction", self.friction, *MODEL_FRICTION_RANGE)
+        self.__dict__["measured"] = measure_model(self.path, self.class_name, _as_range(self.scale),
+                                                  _as_range(self.mass_kg), self.friction, p)
+
+    @property
+    def measured(self) -> ObjectModel:
+        """The file as measured (ObjectModel; named after the file's stem)."""
+        if "measured" not in self.__dict__:
+            self.check("objects.models[?]")
+        return self.__dict__["measured"]
+
+
 @dataclass(frozen=True)
 class ObjectsSpec:
     """count objects of ``classes`` (drawn uniformly, seeded), ``spacing_m`` apart along the belt
-    (measured by belt travel: a stopped belt feeds nothing), ``lateral_jitter_m`` across it."""
+    (measured by belt travel: a stopped belt feeds nothing), ``lateral_jitter_m`` across it.
+    models: objects from files, whose classes ``classes`` may name."""
 
     count: int = 6
     classes: tuple[str, ...] = ("box", "cylinder")
     spacing_m: float = 0.4
     lateral_jitter_m: float = 0.08
+    models: tuple[ModelSpec, ...] = ()
 
     def check(self, p: str) -> None:
         check_range(f"{p}.count", self.count, 1, MAX_OBJECTS)
+        known = self.known_classes
         if not self.classes:
-            fail(f"{p}.classes", list(self.classes), f"at least one of {', '.join(OBJECT_CLASSES)}")
+            fail(f"{p}.classes", list(self.classes), f"at least one of {', '.join(known)}")
         for name in self.classes:
-            check_in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+            check_in(f"{p}.classes", name, known)
         check_range(f"{p}.spacing_m", self.spacing_m, 0.05, 5.0)
         check_range(f"{p}.lateral_jitter_m", self.lateral_jitter_m, 0.0, 0.15)
+        if len(self.models) > MAX_MODELS:
+            fail(f"{p}.models", f"{len(self.models)} tables", f"at most {MAX_MODELS} [[objects.models]] tables")
+
+    @property
+    def known_classes(self) -> tuple[str, ...]:
+        """The built-in classes, then the models' classes, each once."""
+        return tuple(dict.fromkeys([*OBJECT_CLASSES, *(m.class_name for m in self.models)]))
+
+    def object_models(self) -> tuple[ObjectModel, ...]:
+        """The models as the cell takes them: named after their files' stems, "-2", "-3", ...
+        added where two stems are the same."""
+        out, seen = [], {}
+        for spec in self.models:
+            model = spec.measured
+            stem = model.name
+            seen[stem] = seen.get(stem, 0) + 1
+            name = stem if seen[stem] == 1 else f"{stem}-{seen[stem]}"
+            out.append(dataclasses.replace(model, name=name))
+        return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -145,10 +235,8 @@ class BinsSpec:
     capacity: int = 0
 
     def check(self, p: str) -> None:
-        """Class names and the capacity here; ranges and distinct names: BinLayout and CellConfig
-        (app.sim.config)."""
-        for name in self.classes:
-            check_in(f"{p}.classes", name, tuple(OBJECT_CLASSES))
+        """The capacity here; class names (built-in or the models') in Scenario.check; ranges and
+        distinct names: BinLayout and CellConfig (app.sim.config)."""
         check_range(f"{p}.capacity", self.capacity, 0, 10000)
 
 
@@ -264,6 +352,8 @@ class Scenario:
         check_range("time_limit_s", self.time_limit_s, 1.0, MAX_TIME_LIMIT_S)
         if self.duration_s != 0.0:
             check_range("duration_s", self.duration_s, 1.0, MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S)
+        for name in self.bins.classes:
+            check_in("bins.classes", name, self.objects.known_classes)
         classes = self.bin_classes
         missing = [c for c in self.objects.classes if c not in classes]
         if missing:
@@ -335,6 +425,7 @@ def _cell_config(s: Scenario) -> CellConfig:
         arm=ArmConfig(speed_fraction=s.robot.speed_fraction),
         gripper=GripperConfig(force_n=s.grasp.force_n),
         robot=RobotConfig(model=s.robot.model),
+        models=s.objects.object_models(),
     )
 
 
@@ -386,6 +477,18 @@ def scenario_path(name_or_file: str | Path) -> Path:
     return path
 
 
+def _models_relative_to(data: dict, folder: Path) -> None:
+    """Make the relative ``path`` of every [[objects.models]] table relative to ``folder`` (the
+    scenario file's); anything malformed is left for the schema to refuse."""
+    objects = data.get("objects")
+    models = objects.get("models") if isinstance(objects, dict) else None
+    for table in models if isinstance(models, list) else []:
+        text = table.get("path") if isinstance(table, dict) else None
+        if isinstance(text, str) and text and not text.startswith(PYBULLET_DATA_PREFIX) \
+                and not Path(text).expanduser().is_absolute():
+            table["path"] = os.path.normpath(folder / text)
+
+
 def load_scenario(name_or_file: str | Path = "default") -> Scenario:
     """Read and validate a scenario by NAME (scenarios/NAME.toml) or FILE."""
     path = scenario_path(name_or_file)
@@ -394,6 +497,7 @@ def load_scenario(name_or_file: str | Path = "default") -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scenario {path}: not valid TOML ({exc})") from exc
     data.setdefault("name", path.stem)
+    _models_relative_to(data, path.parent)
     try:
         scenario = from_dict(data, source=str(path))
         return scenario.with_duration(scenario.duration_s) if scenario.duration_s else scenario

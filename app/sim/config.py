@@ -10,15 +10,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from app.kinematics.urdf_export import GRIPPER
 
+if TYPE_CHECKING:
+    from app.sim.object_models import ObjectModel
+
 RENDERERS = ("auto", "egl", "tiny")
 MAX_BELT_SPEED_MPS = 1.0
 MAX_FINGER_FORCE_N = GRIPPER.finger_force  # the finger joints' effort limit in the gripper's URDF [N]
 JOINT1_XY_M = (-0.5130, -0.0411)  # the IRB 4600's joint 1 axis in the base frame (bT0 of the DH table)
+JAW_OPENING_M = 2 * GRIPPER.finger_travel  # the open jaws' gap [m]: each finger travels this from the centre
+JAW_MARGIN_M = 0.01  # an object's narrowest side leaves at least this of the open gap [m] (aim, yaw)
 
 
 def _offset(box, anchor) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -326,7 +332,10 @@ class GripperConfig:
 class CellConfig:
     """Everything the world builds. ``belt=None`` leaves the conveyor out; ``bins=None`` the bins;
     ``sphere_tool`` attaches the calibration sphere. classes: object class names, one bin each.
-    robot: which arm; ``arm.home_q`` None becomes the robot's home (so ``arm.home_q`` is always set)."""
+    robot: which arm; ``arm.home_q`` None becomes the robot's home (so ``arm.home_q`` is always set).
+    models: objects from files (app.sim.object_models.ObjectModel, measured and validated when
+    made), whose class names ``classes`` and the spawns may use; model_cache_dir: where the
+    decompositions of concave meshes are kept (None: app.sim.object_models.model_cache_dir())."""
 
     time_step_s: float = 1.0 / 240.0
     solver_iterations: int = 150
@@ -338,9 +347,15 @@ class CellConfig:
     gripper: GripperConfig = field(default_factory=GripperConfig)
     sphere_tool: SphereToolConfig | None = None
     robot: RobotConfig = field(default_factory=RobotConfig)
+    models: tuple[ObjectModel, ...] = ()
+    model_cache_dir: str | None = None
 
     def __post_init__(self):
         c = "CellConfig"
+        object.__setattr__(self, "models", tuple(self.models))
+        names = [getattr(m, "name", None) for m in self.models]
+        _check(c, "models", names, all(isinstance(n, str) and n for n in names) and len(set(names)) == len(names),
+               "object models with distinct, non-empty names")
         _check(c, "time_step_s", self.time_step_s,
                isinstance(self.time_step_s, float) and 1e-4 <= self.time_step_s <= 0.02, "a float in [1e-4, 0.02]")
         _check(c, "solver_iterations", self.solver_iterations,

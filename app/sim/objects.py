@@ -3,18 +3,29 @@
 A class draws its size, mass and colour from ranges with the caller's generator; a seeded
 :class:`SpawnSchedule` turns into a list of :class:`SpawnEvent` (which step, which class, where
 across the belt, which yaw) before anything is simulated, so the same seed gives the same stream.
+
+Classes may also come from files (app/sim/object_models.py): the cell's ``models`` (a tuple of
+ObjectModel, passed as data) name their classes; a class with several models draws one uniformly
+per object, then its scale and mass. A model class of a built-in name replaces the built-in one.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from app.sim.client import BulletClient
 
+if TYPE_CHECKING:
+    from app.sim.object_models import ObjectModel
+
 PRIMITIVES = ("box", "cylinder", "sphere")
+# Colours drawn for models without their own: greys and muted hues (never the sphere tool's green).
+MODEL_RGB_LOW = (0.3, 0.25, 0.25)
+MODEL_RGB_HIGH = (0.95, 0.75, 0.95)
 
 
 @dataclass(frozen=True)
@@ -70,16 +81,49 @@ def object_class(name: str) -> ObjectClass:
     return OBJECT_CLASSES[name]
 
 
+def class_models(models: tuple[ObjectModel, ...], name: str) -> tuple[ObjectModel, ...]:
+    """The models of class ``name`` (empty: a built-in class, or none at all)."""
+    return tuple(m for m in models if m.class_name == name)
+
+
+def check_class(name: str, models: tuple[ObjectModel, ...] = ()) -> None:
+    """ValueError listing the valid names unless ``name`` is a model class or a built-in one."""
+    if class_models(models, name) or name in OBJECT_CLASSES:
+        return
+    valid = list(dict.fromkeys([*OBJECT_CLASSES, *(m.class_name for m in models)]))
+    raise ValueError(f"object class: unknown name {name!r}; valid names are {valid}")
+
+
+def draw_model(models: tuple[ObjectModel, ...], rng: np.random.Generator,
+               name: str | None = None) -> tuple[ObjectModel, float, float, tuple | None]:
+    """(model, scale, mass [kg], rgb or None for the file's own look) for one object of a model
+    class: the model drawn uniformly among ``models`` (or the one called ``name``), then its
+    scale and mass from its ranges."""
+    if name is None:
+        model = models[int(rng.integers(len(models)))]
+    else:
+        found = [m for m in models if m.name == name]
+        if not found:
+            raise ValueError(f"model: unknown name {name!r}; this class's models are {[m.name for m in models]}")
+        model = found[0]
+    scale = float(rng.uniform(*model.scale))
+    mass = float(rng.uniform(*model.mass_kg))
+    rgb = None if model.own_look else tuple(float(v) for v in rng.uniform(MODEL_RGB_LOW, MODEL_RGB_HIGH))
+    return model, scale, mass, rgb
+
+
 @dataclass(frozen=True)
 class SpawnedObject:
-    """An object in the world: its body id, class name, drawn size [m] (see ObjectClass), mass
-    [kg] and colour (rgb in [0, 1], or None for a mesh's own colours)."""
+    """An object in the world: its body id, class name, drawn size [m] (see ObjectClass; a
+    model's: its scale), mass [kg], colour (rgb in [0, 1], or None for a mesh's own colours) and
+    the model it was built from (None: a built-in class)."""
 
     body: int
     class_name: str
     size: tuple[float, ...]
     mass_kg: float
     rgb: tuple[float, float, float] | None
+    model: str | None = None
 
 
 def draw_instance(cls: ObjectClass, rng: np.random.Generator) -> tuple[tuple[float, ...], float, tuple | None]:
@@ -115,11 +159,20 @@ def create_body(sim: BulletClient, cls: ObjectClass, size, mass_kg: float, rgb, 
             col = p.createCollisionShape(p.GEOM_SPHERE, radius=size[0], physicsClientId=sim.id)
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=size[0], rgbaColor=rgba, physicsClientId=sim.id)
         body = p.createMultiBody(mass_kg, col, vis, start, quat, useMaximalCoordinates=True, physicsClientId=sim.id)
+    return finish_body(sim, body, mass_kg, cls.friction, bottom_z, box_inertia=cls.shape == "mesh")
+
+
+def finish_body(sim: BulletClient, body: int, mass_kg: float, friction: float, bottom_z: float,
+                box_inertia: bool) -> int:
+    """Set a new object's mass [kg] and friction, and lower it so its lowest point is at
+    ``bottom_z`` [m]. box_inertia: the inertia of a solid box the size of its AABB (mesh files
+    carry a unit inertia, or none, whatever their size)."""
+    p = sim.p
     lo, hi = (np.array(v) for v in p.getAABB(body, -1, physicsClientId=sim.id))
     extent = hi - lo
-    p.changeDynamics(body, -1, mass=mass_kg, lateralFriction=cls.friction, spinningFriction=0.001,
+    p.changeDynamics(body, -1, mass=mass_kg, lateralFriction=friction, spinningFriction=0.001,
                      rollingFriction=0.0001, physicsClientId=sim.id)
-    if cls.shape == "mesh":  # pybullet_data's meshes carry a unit inertia whatever their size
+    if box_inertia:
         inertia = mass_kg / 12.0 * np.array([extent[1] ** 2 + extent[2] ** 2, extent[0] ** 2 + extent[2] ** 2,
                                              extent[0] ** 2 + extent[1] ** 2])
         p.changeDynamics(body, -1, localInertiaDiagonal=inertia.tolist(), physicsClientId=sim.id)
@@ -156,7 +209,8 @@ class SpawnSchedule:
 @dataclass(frozen=True)
 class SpawnEvent:
     """One planned spawn: at simulation ``step``, ``class_name`` at ``across_m`` from the belt's
-    centre line with ``yaw_rad``; size, mass and colour already drawn."""
+    centre line with ``yaw_rad``; size, mass and colour already drawn; for a model class, which
+    ``model`` (its name) and, as ``size``, its scale (1,)."""
 
     step: int
     class_name: str
@@ -165,23 +219,31 @@ class SpawnEvent:
     size: tuple[float, ...]
     mass_kg: float
     rgb: tuple[float, float, float] | None
+    model: str | None = None
 
 
 def plan_spawns(schedule: SpawnSchedule, cell_classes: tuple[str, ...], speed_mps: float, time_step_s: float,
-                rng: np.random.Generator) -> list[SpawnEvent]:
-    """The schedule's events, drawn once from ``rng`` (same seed, same stream)."""
+                rng: np.random.Generator, models: tuple[ObjectModel, ...] = ()) -> list[SpawnEvent]:
+    """The schedule's events, drawn once from ``rng`` (same seed, same stream); ``models``: the
+    cell's models (CellConfig.models), whose classes the schedule may name."""
     classes = schedule.classes if schedule.classes is not None else cell_classes
     for name in classes:
-        object_class(name)
+        check_class(name, models)
     if schedule.count > 1 and speed_mps <= 0:
         raise ValueError("SpawnSchedule: a stopped belt (speed_mps = 0) cannot space objects; set a speed")
     steps_apart = 0 if speed_mps <= 0 else int(round(schedule.spacing_m / speed_mps / time_step_s))
     events = []
     for k in range(schedule.count):
-        cls = object_class(classes[int(rng.integers(len(classes)))])
-        size, mass, rgb = draw_instance(cls, rng)
+        name = classes[int(rng.integers(len(classes)))]
+        of_class = class_models(models, name)
+        model = None
+        if of_class:
+            chosen, scale, mass, rgb = draw_model(of_class, rng)
+            size, model = (scale,), chosen.name
+        else:
+            size, mass, rgb = draw_instance(object_class(name), rng)
         events.append(SpawnEvent(
-            step=schedule.start_step + k * steps_apart, class_name=cls.name,
+            step=schedule.start_step + k * steps_apart, class_name=name,
             across_m=float(rng.uniform(-schedule.lateral_jitter_m, schedule.lateral_jitter_m)),
-            yaw_rad=float(rng.uniform(-math.pi, math.pi)), size=size, mass_kg=mass, rgb=rgb))
+            yaw_rad=float(rng.uniform(-math.pi, math.pi)), size=size, mass_kg=mass, rgb=rgb, model=model))
     return events

@@ -10,6 +10,11 @@ loaded earlier render blank through EGL). ``step()`` is the one way time passes:
 then the belt's velocity rule, then one physics step, then the sphere tool follows the flange.
 The world frame is the robot base frame b.
 
+Objects are the built-in classes (app/sim/objects.py) and the cell's models from files
+(``CellConfig.models``, app/sim/object_models.py): each world resolves class names against its own
+configuration, so two worlds in one process may carry different models. A concave model's
+convex decomposition is made (or read from its cache) the first time one is spawned.
+
 The arm is ``CellConfig.robot.model``: the IRB 4600 (assets/urdf/irb4600.urdf) or pybullet_data's
 KUKA LBR iiwa on a pedestal with the same gripper, its URDF composed at build time in a temporary
 directory (app/kinematics/mounted_urdf.py) that the world removes on close.
@@ -31,7 +36,16 @@ from app.sim.client import BulletClient
 from app.sim.config import CellConfig
 from app.sim.conveyor import Conveyor
 from app.sim.gripper import Gripper
-from app.sim.objects import SpawnedObject, create_body, draw_instance, object_class
+from app.sim.object_models import collision_file, create_model_body
+from app.sim.objects import (
+    SpawnedObject,
+    check_class,
+    class_models,
+    create_body,
+    draw_instance,
+    draw_model,
+    object_class,
+)
 from app.sim.scenery import Bin, bin_name, build_bin, build_camera_mast, build_floor
 from app.sim.sphere_tool import SphereTool
 
@@ -57,7 +71,8 @@ class World:
         self.config = config if config is not None else CellConfig()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         for name in self.config.classes:
-            object_class(name)
+            check_class(name, self.config.models)
+        self._collision: dict[str, Path] = {}  # model name -> the mesh file it collides as
         self.sim = BulletClient(time_step_s=self.config.time_step_s)
         try:
             self._build()
@@ -147,18 +162,34 @@ class World:
 
     # -- objects --------------------------------------------------------------------------
     def spawn(self, class_name: str, xy, yaw_rad: float = 0.0, bottom_z: float | None = None,
-              size=None, mass_kg: float | None = None, rgb=None) -> SpawnedObject:
+              size=None, mass_kg: float | None = None, rgb=None, model: str | None = None) -> SpawnedObject:
         """Create an object of ``class_name`` above ``xy`` (2,) [m] (on the belt's top by default);
-        unspecified size, mass and colour are drawn from the class with the world's generator."""
-        cls = object_class(class_name)
-        drawn_size, drawn_mass, drawn_rgb = draw_instance(cls, self.rng)
-        size = drawn_size if size is None else tuple(float(v) for v in size)
-        mass = drawn_mass if mass_kg is None else float(mass_kg)
-        rgb = drawn_rgb if rgb is None else tuple(rgb)
+        unspecified size, mass and colour are drawn from the class with the world's generator.
+        A model class (``CellConfig.models``): ``model`` names which of its models (None: drawn),
+        ``size`` is (scale,)."""
         if bottom_z is None:
             bottom_z = (self.conveyor.config.top_height_m if self.conveyor is not None else 0.0) + SPAWN_DROP_M
-        body = create_body(self.sim, cls, size, mass, rgb, xy, bottom_z, yaw_rad)
-        obj = SpawnedObject(body, cls.name, size, mass, rgb)
+        models = class_models(self.config.models, class_name)
+        if models:
+            chosen, drawn_scale, drawn_mass, drawn_rgb = draw_model(models, self.rng, model)
+            size = (drawn_scale,) if size is None else tuple(float(v) for v in size)
+            mass = drawn_mass if mass_kg is None else float(mass_kg)
+            rgb = drawn_rgb if rgb is None else tuple(rgb)
+            if chosen.name not in self._collision:
+                self._collision[chosen.name] = collision_file(self.sim, chosen, self.config.model_cache_dir)
+            body = create_model_body(self.sim, chosen, self._collision[chosen.name], size[0], mass, rgb, xy,
+                                     bottom_z, yaw_rad)
+            obj = SpawnedObject(body, class_name, size, mass, rgb, chosen.name)
+        else:
+            if model is not None:
+                raise ValueError(f"spawn: model {model!r} given for {class_name!r}, which is not a model class")
+            cls = object_class(class_name)
+            drawn_size, drawn_mass, drawn_rgb = draw_instance(cls, self.rng)
+            size = drawn_size if size is None else tuple(float(v) for v in size)
+            mass = drawn_mass if mass_kg is None else float(mass_kg)
+            rgb = drawn_rgb if rgb is None else tuple(rgb)
+            body = create_body(self.sim, cls, size, mass, rgb, xy, bottom_z, yaw_rad)
+            obj = SpawnedObject(body, cls.name, size, mass, rgb)
         self.objects[body] = obj
         return obj
 
