@@ -16,6 +16,7 @@ import contextlib
 
 import numpy as np
 
+from app.sim.resting import base_speeds, fuse_static
 from app.sim.world import World
 from pipelines import interrupts
 from pipelines.metrics import PickRecord
@@ -26,8 +27,9 @@ BELOW_BELT_M = 0.05  # ... and at most this far below it (resting on the belt, n
 SAME_OBJECT_M = 0.1  # a grasp aimed within this of a body's centre (floor plan) was aimed at that body
 FLOOR_BAND_M = 0.1  # an object whose centre is this low, outside every bin, lies on the floor
 BARRIER_BEAM_M = 0.06  # the light barrier is blocked while an object's centre is this far past the pick line
-# Objects at rest in a bin are fused to it (made static): a pile of 30 awake boxes costs a physics
-# step 3-11 ms, fused 0.2 ms. Checked every REST_CHECK_STEPS; at rest = slower than these speeds
+# Objects at rest in a bin are fused to it (BeltLine.fuse): with 30 in two bins a physics step of
+# the moving arm costs 1.7 ms while they are dynamic, 0.18 ms fused. Checked every
+# REST_CHECK_STEPS; at rest = slower than these speeds
 # at REST_CHECKS checks in a row (0.5 s). A fused object still stops what lands on it; it no
 # longer moves itself.
 REST_CHECK_STEPS = 24
@@ -277,18 +279,21 @@ class BeltLine(World):
 
     def _fuse_resting(self) -> None:
         """Fuse the binned objects that have been at rest for REST_CHECKS checks to their bin."""
-        p, cid = self.sim.p, self.sim.id
         held = self.gripper.held_body()
         for body in list(self._settling):
-            linear, angular = p.getBaseVelocity(body, physicsClientId=cid)
-            if body == held or np.linalg.norm(linear) > REST_SPEED_MPS or np.linalg.norm(angular) > REST_SPIN_RAD_S:
+            linear, angular = base_speeds(self.sim, body)
+            if body == held or linear > REST_SPEED_MPS or angular > REST_SPIN_RAD_S:
                 self._settling[body] = 0
                 continue
             self._settling[body] += 1
             if self._settling[body] >= REST_CHECKS:
-                p.changeDynamics(body, -1, mass=0.0, physicsClientId=cid)
+                self.fuse(body)
                 del self._settling[body]
-                self.fused += 1
+
+    def fuse(self, body: int) -> None:
+        """Make a resting object part of its bin (app/sim/resting.py): it stays where it lies."""
+        fuse_static(self.sim, body)
+        self.fused += 1
 
     def _feed_and_watch(self) -> None:
         if self._settling and self.steps % REST_CHECK_STEPS == 0:

@@ -64,7 +64,9 @@ class Attempt:
     "lost" (the object left the fingers before the bin) or "unreachable" (no motion to it);
     reason: why not released; target_bin: the bin the carry went to. body/true_class: the
     scorer's ground truth (the object between the fingers when they closed, else the one nearest
-    to where they closed; -1: none).
+    to where they closed; -1: none). failure: for an attempt at an object that was not released,
+    "slipped" (lost from the fingers), "empty" (closed beside it), "collided" (closed beside it and
+    the object fell off the belt) or "unreachable".
     """
 
     index: int
@@ -87,6 +89,24 @@ class Attempt:
     target_bin: str = ""
     body: int = -1
     true_class: str = ""
+    failure: str = ""
+
+
+FAILURES = {"lost": "slipped", "empty": "empty", "unreachable": "unreachable"}  # Attempt.result -> failure
+
+
+def grasp_totals(attempts) -> dict:
+    """Grasp success per attempt at a real object (``body`` >= 0; false attempts are counted
+    apart): attempts, successes (held until released over a bin), the rate, failures by reason."""
+    at_objects = [a for a in attempts if a.body >= 0]
+    failures: dict[str, int] = {}
+    for a in at_objects:
+        if a.result != "released":
+            failures[a.failure or a.result] = failures.get(a.failure or a.result, 0) + 1
+    successes = sum(a.result == "released" for a in at_objects)
+    return {"grasp_attempts": len(at_objects), "grasp_successes": successes,
+            "grasp_success_rate": successes / len(at_objects) if at_objects else float("nan"),
+            "grasp_failures": failures}
 
 
 def _clean(value):
@@ -141,6 +161,7 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         "not_placed": objects - len(placed),
         "false_attempts": sum(1 for a in attempts if a.closed and a.body < 0),
         "attempts": len(attempts),
+        **grasp_totals(attempts),
         "outcomes": outcomes,
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
         "mean_cycle_s_wall": float(np.mean(walls)) if walls else float("nan"),
@@ -191,9 +212,14 @@ def merge(episodes: list[dict]) -> dict:
     wall = sum(e["wall_s"] for e in episodes)
     span = sum(e["span_s_sim"] or 0.0 for e in episodes)
     outcomes: dict[str, int] = {}
+    failures: dict[str, int] = {}
     for e in episodes:
         for k, v in e["outcomes"].items():
             outcomes[k] = outcomes.get(k, 0) + v
+        for k, v in e.get("grasp_failures", {}).items():
+            failures[k] = failures.get(k, 0) + v
+    grasps = sum(e.get("grasp_attempts", 0) for e in episodes)
+    held = sum(e.get("grasp_successes", 0) for e in episodes)
     return _clean({
         "scenario": episodes[0]["scenario"] if episodes else "",
         "belt_mode": episodes[0].get("belt_mode", "") if episodes else "",
@@ -205,6 +231,8 @@ def merge(episodes: list[dict]) -> dict:
         "outcomes": outcomes,
         "missed": sum(e["missed"] for e in episodes),
         "false_attempts": sum(e.get("false_attempts", 0) for e in episodes),
+        "grasp_attempts": grasps, "grasp_successes": held,
+        "grasp_success_rate": held / grasps if grasps else float("nan"), "grasp_failures": failures,
         "belt_stops": sum(e.get("belt_stops", 0) for e in episodes),
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
         "picks_per_hour_sim": 3600.0 * correct / span if span > 0 else float("nan"),

@@ -37,6 +37,7 @@ ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may
 ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
+OTHER = "other"  # the class of objects the detector knows no class for, and of their bin
 EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of its object: not tracked yet
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
 BARRIER_MUTE_M = 0.15  # belt travel the barrier ignores after a restart past an object given up on
@@ -134,10 +135,11 @@ class LineController:
 
     # -- bins -------------------------------------------------------------------------------
     def bins_for(self, class_name: str) -> list[str]:
-        """The bins of the detected class in fill order (a class without a bin: the first bin's)."""
+        """The bins of the detected class in fill order; a class without a bin goes to the ``other``
+        bins where the cell has them, else to the first bin's class."""
         bins = self.cell.bins
-        name = class_name if any(b.class_name == class_name for b in bins.values()) else \
-            next(iter(bins.values())).class_name
+        classes = [b.class_name for b in bins.values()]
+        name = class_name if class_name in classes else OTHER if OTHER in classes else classes[0]
         return [b.name for b in bins.values() if b.class_name == name]
 
     def drop_point(self, class_name: str, grasp, check: bool = True) -> tuple[np.ndarray, str]:

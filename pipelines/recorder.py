@@ -22,6 +22,7 @@ import numpy as np
 
 from pipelines.health_plot import WINDOWS_FOR_A_PLOT
 from pipelines.metrics import (
+    FAILURES,
     WINDOW_S,
     Attempt,
     PickRecord,
@@ -138,6 +139,7 @@ class EpisodeRecorder:
         self.calibration_report: dict = {}
         self.bin_wait_s = 0.0  # the controller's waits for a bin to be ready
         self.rss_start_mb = float("nan")  # at the first attempt (the detector loaded and run)
+        self._last_attempt: dict[int, Attempt] = {}  # object serial -> its latest attempt
         self._written_at = -math.inf  # when the metrics file was last rewritten (wall clock)
 
     def watch(self, detector, T_base_cam) -> WatchedDetector:
@@ -244,6 +246,10 @@ class EpisodeRecorder:
             body = line.released
         att.body = -1 if body is None else int(body)
         att.true_class = "" if body is None else line.true_class(body)
+        if body is not None:
+            self._last_attempt[line.serial(body)] = att
+            if att.result != "released":
+                att.failure = FAILURES.get(att.result, att.result)
         aim_error_m = line.aim_error_m
         line.grasped = line.aimed = line.released = None
         line.aim_error_m = float("nan")
@@ -285,6 +291,9 @@ class EpisodeRecorder:
     def fell(self, body: int) -> None:
         """An object that fell to the floor outside the bins (off the belt, or dropped)."""
         rec = self.row(body)
+        last = self._last_attempt.get(self.line.serial(body))
+        if last is not None and last.failure == "empty":
+            last.failure = "collided"  # the fingers closed beside it and it went off the belt
         if rec.outcome not in ("dropped",):
             rec.outcome, rec.reason = ("dropped", rec.reason or "fell to the floor") if rec.attempts else \
                 ("knocked_off", "fell off the belt")

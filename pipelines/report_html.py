@@ -82,6 +82,7 @@ def _summary_table(s: dict) -> str:
         ("placed in the right bin", f"{s.get('placed_correct')} ({_pct(rate)})"),
         ("outcomes", _outcome_text(s.get("outcomes", {}))),
         ("missed", s.get("missed")), ("false attempts", s.get("false_attempts")),
+        ("grasps held to a bin", f"{s.get('grasp_successes')} of {s.get('grasp_attempts')}"),
         ("belt stops", s.get("belt_stops")), ("mean cycle [s, simulated]", _num(s.get("mean_cycle_s_sim"))),
         ("placed per hour (simulated)", _num(s.get("picks_per_hour_sim"), 0)),
         ("wall time [s]", _num(s.get("wall_s"), 1)), ("wall time per pick [s]", _num(s.get("wall_s_per_pick"))),

@@ -238,6 +238,9 @@ def report(summary: dict, as_json: bool) -> int:
     print(f"{s['scenario']}: {s['episodes']} episode(s), {s['objects']} objects, placed in the right bin "
           f"{s['placed_correct']} ({100 * (s['placed_correct_rate'] or 0):.1f} %), outcomes {s['outcomes']}")
     print(f"belt mode {s['belt_mode']}: missed {s['missed']}, false attempts {s['false_attempts']}")
+    failures = ", ".join(f"{k} {v}" for k, v in sorted(s["grasp_failures"].items())) or "none"
+    print(f"grasps: {s['grasp_successes']} of {s['grasp_attempts']} attempts at objects held to a bin "
+          f"(failures: {failures})")
     print(f"mean cycle {s['mean_cycle_s_sim']} s simulated, {s['picks_per_hour_sim']} picks/h simulated, "
           f"wall {s['wall_s']:.1f} s ({s['wall_s_per_pick']:.2f} s per pick), success criterion "
           f"{'met' if s['success'] else 'NOT met'}")
