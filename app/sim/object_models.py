@@ -45,9 +45,9 @@ class ObjectModel:
     path: the file (OBJ, STL or URDF); scale and mass_kg: (low, high) ranges drawn uniformly per
     object (scale is uniform in x, y, z); friction: lateral friction coefficient. Measured at scale
     1 in the file's frame: extent_m (3,) [m] (a URDF's: its collision AABB), centre_m (3,) [m]
-    (a mesh's centre of mass), concave (a mesh V-HACD decomposes), rgb (the .mtl's diffuse colour)
-    and own_look (the file brings its own colour or texture: no colour is drawn), sha256 (the
-    file's content).
+    (a mesh's centre of mass), concave (a mesh V-HACD decomposes), rgb (the .mtl's diffuse colour,
+    None when it has a texture) and own_look (the file brings its own colour or texture: no colour
+    is drawn), sha256 (the file's content).
     """
 
     name: str
@@ -123,7 +123,8 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
         concave = not (mesh.is_closed() and abs(mesh.signed_volume()) >= CONVEX_FILL * hull)
         look = obj_look(path)
         model = ObjectModel(kind="mesh", extent_m=extent, centre_m=tuple(float(v) for v in mesh.centroid()),
-                            concave=concave, rgb=look.rgb, own_look=look.own, **common)
+                            concave=concave, rgb=None if look.textured else look.rgb, own_look=look.own,
+                            **common)  # a texture is drawn untinted (white)
     narrowest = min(model.extent_m[0], model.extent_m[1])
     limit = max_object_width_m()
     if narrowest * model.scale[1] > limit:

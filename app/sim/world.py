@@ -13,7 +13,8 @@ The world frame is the robot base frame b.
 Objects are the built-in classes (app/sim/objects.py) and the cell's models from files
 (``CellConfig.models``, app/sim/object_models.py): each world resolves class names against its own
 configuration, so two worlds in one process may carry different models. A concave model's
-convex decomposition is made (or read from its cache) the first time one is spawned.
+convex decomposition is made (or read from its cache) when the world is built, for the models of
+its classes, else the first time one is spawned.
 
 The arm is ``CellConfig.robot.model``: the IRB 4600 (assets/urdf/irb4600.urdf) or pybullet_data's
 KUKA LBR iiwa on a pedestal with the same gripper, its URDF composed at build time in a temporary
@@ -89,6 +90,9 @@ class World:
                                         physicsClientId=sim.id)
         self.steps = 0
         self.objects: dict[int, SpawnedObject] = {}
+        for model in c.models:  # decompositions first: a cache that cannot be written fails here
+            if model.class_name in c.classes:
+                self._collision[model.name] = collision_file(sim, model, c.model_cache_dir)
         self.floor = build_floor(sim)
         profile = c.robot.profile
         self._urdf_dir = tempfile.TemporaryDirectory(prefix="graspdemo_robot_") if c.robot.model != "irb4600" else None
