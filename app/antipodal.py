@@ -1,0 +1,397 @@
+"""Parallel-jaw grasp candidates sampled and scored on an object's point cloud (pure numpy).
+
+Two candidate families, scored alike:
+
+- ``antipodal``: pairs of observed points (p1, n1), (p2, n2) whose connecting line lies inside
+  both contacts' friction cones (half-angle atan(mu)) and whose separation is within the
+  stroke, plus one-sided pairs: a point whose normal is within the tilt limit of horizontal
+  (a side face) with the closing line along its inward normal, the far contact found where the
+  object ends along that line (a single view rarely sees both faces of a pair). For each
+  closing line the approach (TCP z) is the direction perpendicular to it nearest straight down,
+  and that direction turned about the closing line by +-APPROACH_TURN_DEG, each kept while
+  tilted at most ``max_tilt_deg`` from straight down.
+- ``top_down``: :func:`app.grasp.top_down_grasp` and its quarter turn when the object's length
+  fits between the open jaws.
+
+Every candidate is then evaluated with the gripper's geometry (app.kinematics.urdf_export.GRIPPER):
+the jaws are opened to the sampled width plus PREGRASP_MARGIN_M, the object's points between the
+finger pads (the closing region) give the contacts (the extreme points along the closing axis),
+the TCP is centred between them and the width is their separation. Terms, each in [0, 1]:
+
+- ``antipodality``: 1 - (larger contact angle) / atan(mu), the contact angle being the angle
+  between a contact's mean normal and the closing line. A contact whose observed normal is
+  outside the cone and turned up towards the gripper by more than the cone's half-angle (the rim
+  of a face the fingers slide past, e.g. the top face of a box seen from above, or the silhouette
+  of a cylinder's flank) touches a face the camera did not see, assumed parallel to the approach
+  under the seen edge (the object fills the column under what is seen); its angle is
+  UNSEEN_CONTACT_DEG plus the angle between that edge (a line fitted to the points near the
+  extreme) and the pad's face, or plus POINT_CONTACT_DEG where the points there spread less than
+  MIN_EDGE_SPREAD_M along the pad (a corner: no face to press on).
+- ``centring``: 1 - d / CENTRING_SCALE_M, d the distance from the cloud's centroid (the mass
+  estimate) to the closing line.
+- ``support_clearance``: the fingertips' height above the support plane over SUPPORT_SCALE_M.
+- ``scene_clearance``: the distance from scene points to the finger and palm boxes over
+  SCENE_SCALE_M (1 without scene points).
+
+score = sum of WEIGHTS[term] * term. A candidate is *infeasible* (``feasible`` False, never ranked
+above a feasible one) when its width leaves the stroke, an antipodal contact is outside the
+friction cone, the fingertips come within MIN_SUPPORT_CLEARANCE_M of the support plane (after the
+TCP has backed off along the approach by at most MAX_BACKOFF_M to keep them above it), or the
+jaws collide: a scene point, or more than OBJECT_COLLISION_POINTS of the object's own points
+outside the closing region, inside a finger box (swept APPROACH_SWEEP_M back along the approach)
+or the palm box. Those counts are reported as the terms ``scene_collisions`` and
+``object_collisions``.
+
+Frames: every pose is T_base_tcp (4, 4) in the robot base frame (z up); TCP z is the approach
+direction, TCP y the closing axis, x = y cross z. Lengths in [m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from app.grasp import top_down_grasp
+from app.kinematics.urdf_export import GRIPPER
+
+MAX_TILT_DEG = 45.0  # approach at most this far from straight down
+FRICTION_COEF = 0.5
+MIN_WIDTH_M = 0.004
+MAX_WIDTH_M = 2 * GRIPPER.finger_travel  # 0.12: the fingers' full opening
+PREGRASP_MARGIN_M = 0.02  # the jaws open this much wider than the sampled width (perception error)
+APPROACH_TURN_DEG = 20.0
+
+# Gripper geometry in the TCP frame (from the URDF's boxes): each finger pad is FINGER_WIDTH_M
+# along x, FINGER_THICKNESS_M along y (outside the opening) and FINGER_DEPTH_M along z, its tip
+# FINGERTIP_BEYOND_TCP_M past the TCP; the palm sits behind the fingers.
+FINGER_WIDTH_M = GRIPPER.finger_size[0]
+FINGER_THICKNESS_M = GRIPPER.finger_size[1]
+FINGER_DEPTH_M = GRIPPER.finger_size[2]
+FINGERTIP_BEYOND_TCP_M = GRIPPER.palm_size[2] + GRIPPER.finger_size[2] - GRIPPER.tcp_depth
+PALM_SIZE_M = GRIPPER.palm_size
+PAD_MARGIN_M = 0.003  # the pads' boxes grown by this along x for collisions (their edges)
+CONTACT_GAP_M = 0.002  # a point this far past a contact, between the open pads, is in the way
+
+CONTACT_BAND_M = 0.004  # points this close to a contact's extreme give its mean normal
+UNSEEN_CONTACT_DEG = 15.0
+MIN_EDGE_SPREAD_M = 0.002  # an unseen contact's edge needs this standard deviation along the pad
+POINT_CONTACT_DEG = 45.0  # the edge angle given to a contact too short to fit
+MIN_SUPPORT_CLEARANCE_M = 0.003
+MAX_BACKOFF_M = 0.04  # contacts stay at least FINGER_DEPTH_M - 0.07 m from the pad's back end
+OBJECT_COLLISION_POINTS = 2  # tolerated stray object points in the jaws (depth noise)
+SCENE_RADIUS_M = 0.3  # scene points farther than this from the centroid cannot touch the gripper
+CENTRING_SCALE_M = 0.05
+SUPPORT_SCALE_M = 0.01
+SCENE_SCALE_M = 0.02
+WEIGHTS = {"antipodality": 0.4, "centring": 0.3, "support_clearance": 0.1, "scene_clearance": 0.2}
+MIN_POINTS = 10
+
+
+@dataclass(frozen=True)
+class GraspCandidate:
+    """One parallel-jaw grasp: T_base_tcp (4, 4) (z approach, y closing), the contacts' separation
+    width_m [m], the weighted score, the terms by name and the family ("antipodal" or "top_down")."""
+
+    T_base_tcp: np.ndarray
+    width_m: float
+    score: float
+    terms: dict[str, float] = field(default_factory=dict)
+    family: str = "antipodal"
+    feasible: bool = True
+
+    @property
+    def tilt_deg(self) -> float:
+        """Angle of the approach from straight down [deg]."""
+        return float(np.degrees(np.arccos(np.clip(-self.T_base_tcp[2, 2], -1.0, 1.0))))
+
+
+def _points(name: str, value, min_rows: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name}: expected shape (N, 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite values, got {int((~np.isfinite(arr)).any(axis=1).sum())} "
+                         "rows with NaN or inf")
+    if len(arr) < min_rows:
+        raise ValueError(f"{name}: expected at least {min_rows} points, got {len(arr)}")
+    return arr
+
+
+def _check_inputs(points, normals, scene, support_z_m, friction_coef, min_width_m, max_width_m, max_tilt_deg, rng):
+    pts = _points("points_base", points, MIN_POINTS)
+    nrm = _points("normals_base", normals, 0)
+    if nrm.shape != pts.shape:
+        raise ValueError(f"normals_base: expected shape {pts.shape} (one per point), got {nrm.shape}")
+    lengths = np.linalg.norm(nrm, axis=1)
+    if np.any(np.abs(lengths - 1.0) > 1e-3):
+        bad = float(lengths[np.argmax(np.abs(lengths - 1.0))])
+        raise ValueError(f"normals_base: expected unit vectors, got a norm of {bad:.4g}")
+    sc = np.zeros((0, 3)) if scene is None else _points("scene_points_base", scene, 0)
+    checks = [
+        ("support_z_m", support_z_m, np.isfinite(support_z_m), "a finite height [m]"),
+        ("friction_coef", friction_coef, np.isfinite(friction_coef) and friction_coef > 0, "a number > 0"),
+        ("min_width_m", min_width_m, np.isfinite(min_width_m) and 0 <= min_width_m < max_width_m,
+         f"0 <= min_width_m < max_width_m ({max_width_m})"),
+        ("max_width_m", max_width_m, np.isfinite(max_width_m) and 0 < max_width_m <= MAX_WIDTH_M,
+         f"in (0, {MAX_WIDTH_M}] (the fingers' full opening)"),
+        ("max_tilt_deg", max_tilt_deg, np.isfinite(max_tilt_deg) and 0 <= max_tilt_deg < 90, "in [0, 90)"),
+    ]
+    for name, value, ok, expected in checks:
+        if not ok:
+            raise ValueError(f"{name}: got {value!r}; expected {expected}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng: got {type(rng).__name__}; expected a numpy.random.Generator")
+    return pts, nrm / lengths[:, None], sc
+
+
+def approach_frames(closing: np.ndarray, max_tilt_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations R_base_tcp (K, 3, 3) for unit closing axes (L, 3) and, (K,), the line each came
+    from: TCP y the closing axis, z an approach perpendicular to it within ``max_tilt_deg`` of
+    straight down (the one nearest down and its turns by +-APPROACH_TURN_DEG about the axis),
+    x = y cross z. A vertical closing line has no such approach."""
+    closing = np.atleast_2d(np.asarray(closing, dtype=float))
+    down = np.array([0.0, 0.0, -1.0])
+    a0 = down[None, :] - (closing @ down)[:, None] * closing
+    n = np.linalg.norm(a0, axis=1)
+    ok = n >= 1e-6
+    a0 = np.where(ok[:, None], a0 / np.maximum(n, 1e-12)[:, None], 0.0)
+    side = np.cross(closing, a0)
+    cos_max = np.cos(np.radians(max_tilt_deg)) - 1e-9
+    Rs, lines = [], []
+    for turn in np.radians([0.0, APPROACH_TURN_DEG, -APPROACH_TURN_DEG]):
+        a = np.cos(turn) * a0 + np.sin(turn) * side
+        keep = np.flatnonzero(ok & (-a[:, 2] >= cos_max))
+        Rs.append(np.stack([np.cross(closing[keep], a[keep]), closing[keep], a[keep]], axis=2))
+        lines.append(keep)
+    order = np.argsort(np.concatenate(lines), kind="stable")  # each line's frames together
+    return np.concatenate(Rs)[order], np.concatenate(lines)[order]
+
+
+def _pairs(pts, nrm, rng, seeds, per_seed, cos_cone, min_w, max_w, max_tilt_deg):
+    """Closing lines from observed antipodal pairs and from one-sided side-face contacts:
+    start points (L, 3), unit directions (L, 3) and widths (L,)."""
+    idx = rng.choice(len(pts), size=min(seeds, len(pts)), replace=False)
+    p1, n1 = pts[idx], nrm[idx]
+    # Seed-to-point distances and the normals' components along the connecting line, from dot
+    # products (matrix products, no (S, N, 3) array).
+    sq = np.einsum("nk,nk->n", pts, pts)
+    dist = np.sqrt(np.maximum(sq[None, :] + sq[idx, None] - 2.0 * p1 @ pts.T, 0.0))
+    along1 = -(n1 @ pts.T - np.einsum("sk,sk->s", n1, p1)[:, None])  # -n1 . (p2 - p1)
+    along2 = np.einsum("nk,nk->n", nrm, pts)[None, :] - p1 @ nrm.T  # n2 . (p2 - p1)
+    ok = (dist >= min_w) & (dist <= max_w)
+    ok &= along1 >= cos_cone * dist  # inside the first contact's cone
+    ok &= along2 >= cos_cone * dist  # and the second's
+    # Up to per_seed partners per seed, drawn at random: rank each seed's valid partners by a key.
+    key = np.where(ok, rng.random(ok.shape), np.inf)
+    partners = np.argsort(key, axis=1)[:, :per_seed]
+    s_i, k_i = np.nonzero(np.take_along_axis(ok, partners, axis=1))
+    j = partners[s_i, k_i]
+    starts, widths = [pts[idx[s_i]]], [dist[s_i, j]]
+    dirs = [(pts[j] - pts[idx[s_i]]) / np.maximum(dist[s_i, j], 1e-12)[:, None]]
+    side = np.abs(nrm[idx, 2]) <= np.sin(np.radians(max_tilt_deg))  # a side face: close along -n,
+    inward = -nrm[idx[side]] * [1.0, 1.0, 0.0]  # level with the contact (tilted lines come from pairs)
+    inward /= np.maximum(np.linalg.norm(inward, axis=1), 1e-12)[:, None]
+    starts.append(pts[idx[side]])
+    dirs.append(inward)
+    widths.append(np.full(int(side.sum()), max_w - PREGRASP_MARGIN_M))
+    return np.concatenate(starts), np.concatenate(dirs), np.concatenate(widths)
+
+
+def _in_frames(P, origin, R):
+    """Coordinates x, y, z, each (N, C) float32, of points P (N, 3) in C frames (origins (C, 3),
+    axes R (C, 3, 3)). Single precision: millimetres matter here, and it halves the memory traffic
+    of the (N, C) arrays that dominate the time."""
+    P32 = P.astype(np.float32)
+    return [P32 @ R[:, :, j].T.astype(np.float32) - np.einsum("ck,ck->c", origin, R[:, :, j]).astype(np.float32)
+            for j in range(3)]
+
+
+def _gripper_boxes(open_w, width):
+    """Per candidate, the boxes (lo, hi) in the TCP frame, each (C, 3), that the object and the scene
+    must keep out of: each finger pad (grown by PAD_MARGIN_M along x) with the gap it closes
+    beyond the contact (from CONTACT_GAP_M past it), and the palm, which also covers what the
+    fingers sweep on the way in."""
+    C = len(open_w)
+    tip, hx = FINGERTIP_BEYOND_TCP_M, FINGER_WIDTH_M / 2 + PAD_MARGIN_M
+    inner = np.minimum(width / 2 + CONTACT_GAP_M, open_w / 2)
+    outer = open_w / 2 + FINGER_THICKNESS_M
+    x_lo, x_hi, z_lo, z_hi = np.full(C, -hx), np.full(C, hx), np.full(C, tip - FINGER_DEPTH_M), np.full(C, tip)
+    right = (np.column_stack([x_lo, inner, z_lo]), np.column_stack([x_hi, outer, z_hi]))
+    left = (np.column_stack([x_lo, -outer, z_lo]), np.column_stack([x_hi, -inner, z_hi]))
+    px, py, pz = np.array(PALM_SIZE_M) / 2
+    palm = (np.tile([-px, -py, tip - FINGER_DEPTH_M - 2 * pz], (C, 1)), np.tile([px, py, tip - FINGER_DEPTH_M], (C, 1)))
+    return [right, left, palm]
+
+
+def _columns_enter(q, drop, depth, boxes):
+    """(N, C): whether the segment from each point q down its column (``drop`` (C, 3), the base's
+    -z in each TCP frame, for ``depth`` (N,) [m]) meets any of ``boxes`` ((lo, hi), each (C, 3)):
+    slab method, a zero drop component made tiny (1e-6: the columns are at most a few decimetres
+    long) so that no branch is needed."""
+    inv = [(1.0 / np.where(np.abs(drop[:, k]) < 1e-6, 1e-6, drop[:, k])).astype(np.float32) for k in range(3)]
+    scaled = [q[k] * inv[k][None, :] for k in range(3)]
+    hit = np.zeros(q[0].shape, bool)
+    for lo, hi in boxes:
+        s_lo = np.zeros(q[0].shape, np.float32)
+        s_hi = np.broadcast_to(depth.astype(np.float32)[:, None], q[0].shape)
+        for k in range(3):
+            t1 = (lo[:, k] * inv[k]).astype(np.float32)[None, :] - scaled[k]
+            t2 = (hi[:, k] * inv[k]).astype(np.float32)[None, :] - scaled[k]
+            s_lo = np.maximum(s_lo, np.minimum(t1, t2))
+            s_hi = np.minimum(s_hi, np.maximum(t1, t2))
+        hit |= s_lo <= s_hi
+    return hit
+
+
+def _inside(q, lo, hi):
+    """(N, C): whether points q lie in the box lo..hi (each (C, 3))."""
+    return ((q[0] >= lo[None, :, 0]) & (q[0] <= hi[None, :, 0]) & (q[1] >= lo[None, :, 1]) & (q[1] <= hi[None, :, 1])
+            & (q[2] >= lo[None, :, 2]) & (q[2] <= hi[None, :, 2]))
+
+
+def _distance_to(q, lo, hi):
+    """(N, C) Euclidean distance of points q to the box lo..hi (0 inside)."""
+    sq = sum(np.maximum(np.maximum(lo[None, :, k] - q[k], q[k] - hi[None, :, k]), 0.0) ** 2 for k in range(3))
+    return np.sqrt(sq)
+
+
+def _evaluate(R, origin, widths, families, pts, nrm, scene, support_z_m, cone_rad, min_w, max_w):
+    C = len(R)
+    open_w = np.minimum(np.asarray(widths, dtype=float) + PREGRASP_MARGIN_M, max_w)
+    tip, hx = FINGERTIP_BEYOND_TCP_M, FINGER_WIDTH_M / 2
+
+    def lowest_tip(origin, open_w):
+        return (origin[:, 2] + tip * R[:, 2, 2] - hx * np.abs(R[:, 2, 0])
+                - (open_w / 2 + FINGER_THICKNESS_M) * np.abs(R[:, 2, 1]))
+
+    # Back off along the approach until the fingertips clear the support plane.
+    deficit = support_z_m + MIN_SUPPORT_CLEARANCE_M - lowest_tip(origin, open_w)
+    backoff = np.clip(deficit / np.maximum(-R[:, 2, 2], 1e-6), 0.0, MAX_BACKOFF_M)
+    origin = origin - backoff[:, None] * R[:, :, 2]
+
+    x, y, z = _in_frames(pts, origin, R)
+    slab = (np.abs(x) <= hx) & (z <= tip) & (z >= tip - FINGER_DEPTH_M)
+    inside = slab & (np.abs(y) <= open_w[None, :] / 2)
+    found = inside.any(axis=0)
+    y_hi = np.where(found, np.where(inside, y, -np.inf).max(axis=0), 0.0)
+    y_lo = np.where(found, np.where(inside, y, np.inf).min(axis=0), 0.0)
+    shift = 0.5 * (y_hi + y_lo)  # centre the TCP between the contacts
+    width = y_hi - y_lo
+    origin = origin + shift[:, None] * R[:, :, 1]
+    y = y - shift[None, :]
+    open_w = np.minimum(width + PREGRASP_MARGIN_M, max_w)
+    inside = slab & (np.abs(y) <= open_w[None, :] / 2)
+
+    # Contact angles from the mean normals near each extreme, in the TCP frame; for a contact on an
+    # unseen face, from the direction of the seen edge above it (a line fit to the band's x, y).
+    n_tcp = [nrm @ R[:, :, j].T for j in range(3)]
+    angles = []
+    for sign in (1.0, -1.0):
+        band = inside & (sign * y >= width[None, :] / 2 - CONTACT_BAND_M)
+        count = band.sum(axis=0)
+        mean = np.stack([(band * n).sum(axis=0) for n in n_tcp], axis=1) / np.maximum(count, 1)[:, None]
+        norm = np.maximum(np.linalg.norm(mean, axis=1), 1e-9)
+        outward, facing_gripper = sign * mean[:, 1] / norm, -mean[:, 2] / norm
+        angle = np.arccos(np.clip(outward, -1.0, 1.0))
+        bx, by = band * x, band * y
+        sx, sy = bx.sum(axis=0), by.sum(axis=0)
+        var_x = count * (bx * x).sum(axis=0) - sx * sx
+        cov = count * (bx * y).sum(axis=0) - sx * sy
+        # Too short an edge to fit (a corner, a point): no face is known there.
+        edge = np.where(var_x >= (count * MIN_EDGE_SPREAD_M) ** 2, np.arctan(np.abs(cov) / np.maximum(var_x, 1e-12)),
+                        np.radians(POINT_CONTACT_DEG))
+        # A seen extreme whose surface turns up towards the gripper beyond the cone is the edge of
+        # what the camera saw: the object goes on, wider, under it.
+        unseen = (facing_gripper > np.sin(cone_rad)) & (angle > cone_rad)
+        angles.append(np.where(unseen, np.radians(UNSEEN_CONTACT_DEG) + edge, angle))
+    worst = np.maximum(*angles)
+
+    # Jaw collisions: each seen point and the column under it (what a camera above cannot see
+    # past: the space under a mug's handle) against the pads' boxes; the points alone against the
+    # palm, which stays above what it could meet.
+    boxes = _gripper_boxes(open_w, width)
+    drop = -R[:, 2, :]
+    q = (x, y, z)
+    depth = np.maximum(pts[:, 2] - support_z_m, 0.0)
+    obj_hits = (_columns_enter(q, drop, depth, boxes[:2]) | _inside(q, *boxes[2])).sum(axis=0)
+    near = scene[np.linalg.norm(scene - pts.mean(axis=0), axis=1) <= SCENE_RADIUS_M]
+    scene_hits, scene_gap = np.zeros(C, int), np.full(C, np.inf)
+    if len(near):
+        qs = _in_frames(near, origin, R)
+        depth_s = np.maximum(near[:, 2] - support_z_m, 0.0)
+        scene_hits = (_columns_enter(qs, drop, depth_s, boxes[:2]) | _inside(qs, *boxes[2])).sum(axis=0)
+        scene_gap = np.min([_distance_to(qs, lo, hi).min(axis=0) for lo, hi in boxes], axis=0)
+
+    centroid = pts.mean(axis=0)
+    rel = centroid - origin
+    off_line = np.linalg.norm(rel - np.einsum("cj,cj->c", rel, R[:, :, 1])[:, None] * R[:, :, 1], axis=1)
+    tip_height = lowest_tip(origin, open_w) - support_z_m
+    terms = {
+        "antipodality": np.clip(1.0 - worst / cone_rad, 0.0, 1.0),
+        "centring": np.clip(1.0 - off_line / CENTRING_SCALE_M, 0.0, 1.0),
+        "support_clearance": np.clip(tip_height / SUPPORT_SCALE_M, 0.0, 1.0),
+        "scene_clearance": np.clip(scene_gap / SCENE_SCALE_M, 0.0, 1.0),
+    }
+    score = sum(WEIGHTS[k] * v for k, v in terms.items())
+    antipodal = np.array([f == "antipodal" for f in families])
+    feasible = (found & (width >= min_w) & (width <= max_w - 1e-9) & (tip_height >= MIN_SUPPORT_CLEARANCE_M - 1e-9)
+                & (obj_hits <= OBJECT_COLLISION_POINTS) & (scene_hits == 0) & (~antipodal | (worst <= cone_rad)))
+    out = []
+    for c in range(C):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R[c], origin[c]
+        named = {k: float(v[c]) for k, v in terms.items()}
+        named.update(contact_angle_deg=float(np.degrees(worst[c])), fingertip_height_m=float(tip_height[c]),
+                     object_collisions=float(obj_hits[c]), scene_collisions=float(scene_hits[c]))
+        out.append(GraspCandidate(T, float(width[c]), float(score[c]), named, families[c], bool(feasible[c])))
+    return out
+
+
+def plan_grasps(points_base, normals_base, rng: np.random.Generator, scene_points_base=None,
+                support_z_m: float | None = None, friction_coef: float = FRICTION_COEF,
+                min_width_m: float = MIN_WIDTH_M, max_width_m: float = MAX_WIDTH_M,
+                max_tilt_deg: float = MAX_TILT_DEG, seeds: int = 48, pairs_per_seed: int = 3,
+                max_candidates: int = 96, keep_infeasible: bool = False) -> list[GraspCandidate]:
+    """Grasp candidates for one object, best first.
+
+    points_base, normals_base: (N, 3) the object's points [m] and outward unit normals in the base
+    frame; scene_points_base: (M, 3) other points that the jaws must not touch (neighbouring
+    objects), or None; support_z_m: the support plane's height [m] (default: the object's lowest
+    point); rng: draws the seed points and pairs (same generator state, same candidates).
+    At most ``max_candidates`` closing lines are evaluated (a random subset), plus the top-down
+    family. Infeasible candidates are left out unless ``keep_infeasible`` (then they follow the
+    feasible ones, each ranked by score).
+    """
+    if support_z_m is None:
+        pts0 = _points("points_base", points_base, MIN_POINTS)
+        support_z_m = float(pts0[:, 2].min())
+    pts, nrm, scene = _check_inputs(points_base, normals_base, scene_points_base, support_z_m, friction_coef,
+                                    min_width_m, max_width_m, max_tilt_deg, rng)
+    cone = float(np.arctan(friction_coef))
+    starts, dirs, line_w = _pairs(pts, nrm, rng, seeds, pairs_per_seed, np.cos(cone), min_width_m, max_width_m,
+                                  max_tilt_deg)
+    R, line = approach_frames(dirs, max_tilt_deg) if len(dirs) else (np.zeros((0, 3, 3)), np.zeros(0, int))
+    if len(R) > max_candidates:
+        keep = np.sort(rng.choice(len(R), size=max_candidates, replace=False))
+        R, line = R[keep], line[keep]
+    origin = starts[line] + 0.5 * line_w[line, None] * dirs[line]
+    widths = line_w[line]
+    top = top_down_grasp(pts)
+    R_top = [top.T_base_tcp[:3, :3]]
+    w_top = [top.width_m]
+    if top.length_m + PREGRASP_MARGIN_M <= max_width_m:
+        Rq = R_top[0].copy()
+        Rq[:, :2] = np.column_stack([Rq[:, 1], -Rq[:, 0]])  # a quarter turn about the approach
+        R_top.append(Rq)
+        w_top.append(top.length_m)
+    R = np.concatenate([R, np.stack(R_top)])
+    origin = np.concatenate([origin, np.tile(top.T_base_tcp[:3, 3], (len(R_top), 1))])
+    widths = np.concatenate([widths, np.minimum(w_top, max_width_m - PREGRASP_MARGIN_M)])
+    families = ["antipodal"] * (len(R) - len(R_top)) + ["top_down"] * len(R_top)
+    found = _evaluate(R, origin, widths, families, pts, nrm, scene, float(support_z_m), cone, min_width_m, max_width_m)
+    # Equal scores (a candidate and its turns about the closing line often tie) go to the smaller tilt.
+    order = sorted(range(len(found)), key=lambda k: (not found[k].feasible, -round(found[k].score, 9),
+                                                     round(found[k].tilt_deg, 6), k))
+    ranked = [found[k] for k in order]
+    return ranked if keep_infeasible else [c for c in ranked if c.feasible]
