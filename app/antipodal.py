@@ -22,7 +22,8 @@ the TCP is centred between them and the width is their separation. Terms, each i
   between a contact's mean normal and the closing line. A contact whose observed normal is
   outside the cone and turned up towards the gripper by more than the cone's half-angle (the rim
   of a face the fingers slide past, e.g. the top face of a box seen from above, or the silhouette
-  of a cylinder's flank) touches a face the camera did not see, assumed parallel to the approach
+  of a cylinder's flank), or whose normal points back into the object (the inside of a mug's far
+  wall), touches a face the camera did not see, assumed parallel to the approach
   under the seen edge (the object fills the column under what is seen); its angle is
   UNSEEN_CONTACT_DEG plus the angle between that edge (a line fitted to the points near the
   extreme) and the pad's face, or plus POINT_CONTACT_DEG where the points there spread less than
@@ -37,10 +38,14 @@ score = sum of WEIGHTS[term] * term. A candidate is *infeasible* (``feasible`` F
 above a feasible one) when its width leaves the stroke, an antipodal contact is outside the
 friction cone, the fingertips come within MIN_SUPPORT_CLEARANCE_M of the support plane (after the
 TCP has backed off along the approach by at most MAX_BACKOFF_M to keep them above it), or the
-jaws collide: a scene point, or more than OBJECT_COLLISION_POINTS of the object's own points
-outside the closing region, inside a finger box (swept APPROACH_SWEEP_M back along the approach)
-or the palm box. Those counts are reported as the terms ``scene_collisions`` and
-``object_collisions``.
+jaws collide: a scene point, or more than OBJECT_COLLISION_POINTS of the object's own points, in
+a pad's box (grown PAD_MARGIN_M along the pad's width, from CONTACT_GAP_M past the contact out to
+the finger's back: what the closing pad sweeps and where it ends) or in the palm's box (which also
+covers what the fingers sweep on the way in). For the pads each point counts with the column under
+it down to the support plane (what a camera above cannot see past), so a finger cannot go under a
+mug's handle. Those counts are reported as the terms ``scene_collisions`` and
+``object_collisions``, beside ``contact_angle_deg`` and ``fingertip_height_m``. Equal scores go to
+the smaller tilt.
 
 Frames: every pose is T_base_tcp (4, 4) in the robot base frame (z up); TCP z is the approach
 direction, TCP y the closing axis, x = y cross z. Lengths in [m].
@@ -78,7 +83,7 @@ UNSEEN_CONTACT_DEG = 15.0
 MIN_EDGE_SPREAD_M = 0.002  # an unseen contact's edge needs this standard deviation along the pad
 POINT_CONTACT_DEG = 45.0  # the edge angle given to a contact too short to fit
 MIN_SUPPORT_CLEARANCE_M = 0.003
-MAX_BACKOFF_M = 0.04  # contacts stay at least FINGER_DEPTH_M - 0.07 m from the pad's back end
+MAX_BACKOFF_M = 0.04  # the contacts then still 5 cm from the pads' back ends
 OBJECT_COLLISION_POINTS = 2  # tolerated stray object points in the jaws (depth noise)
 SCENE_RADIUS_M = 0.3  # scene points farther than this from the centroid cannot touch the gripper
 CENTRING_SCALE_M = 0.05
@@ -302,8 +307,9 @@ def _evaluate(R, origin, widths, families, pts, nrm, scene, support_z_m, cone_ra
         edge = np.where(var_x >= (count * MIN_EDGE_SPREAD_M) ** 2, np.arctan(np.abs(cov) / np.maximum(var_x, 1e-12)),
                         np.radians(POINT_CONTACT_DEG))
         # A seen extreme whose surface turns up towards the gripper beyond the cone is the edge of
-        # what the camera saw: the object goes on, wider, under it.
-        unseen = (facing_gripper > np.sin(cone_rad)) & (angle > cone_rad)
+        # what the camera saw: the object goes on, wider, under it. One whose normal points back
+        # into the object is the inside of a wall (a mug's far wall): its outer face is unseen.
+        unseen = (angle > cone_rad) & ((facing_gripper > np.sin(cone_rad)) | (outward < 0.0))
         angles.append(np.where(unseen, np.radians(UNSEEN_CONTACT_DEG) + edge, angle))
     worst = np.maximum(*angles)
 
@@ -368,6 +374,9 @@ def plan_grasps(points_base, normals_base, rng: np.random.Generator, scene_point
         support_z_m = float(pts0[:, 2].min())
     pts, nrm, scene = _check_inputs(points_base, normals_base, scene_points_base, support_z_m, friction_coef,
                                     min_width_m, max_width_m, max_tilt_deg, rng)
+    for name, value in (("seeds", seeds), ("pairs_per_seed", pairs_per_seed), ("max_candidates", max_candidates)):
+        if not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"{name}: got {value!r}; expected an integer >= 1")
     cone = float(np.arctan(friction_coef))
     starts, dirs, line_w = _pairs(pts, nrm, rng, seeds, pairs_per_seed, np.cos(cone), min_width_m, max_width_m,
                                   max_tilt_deg)

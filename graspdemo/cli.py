@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "graspdemo.commands.run",
     "graspdemo.commands.throughput",
     "graspdemo.commands.soak",
+    "graspdemo.commands.grasp_bench",
 )
 
 

@@ -7,6 +7,8 @@ buffer) and thinned on a 5 mm voxel grid, as the cell's clouds are.
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from app import antipodal
 from app.antipodal import GraspCandidate, plan_grasps
@@ -307,6 +309,8 @@ def _cloud():
     ({"max_tilt_deg": 95.0}, r"max_tilt_deg: got 95.0; expected in \[0, 90\)"),
     ({"support_z_m": float("nan")}, "support_z_m: got nan; expected a finite height"),
     ({"rng": 3}, "rng: got int; expected a numpy.random.Generator"),
+    ({"seeds": 0}, "seeds: got 0; expected an integer >= 1"),
+    ({"max_candidates": 2.5}, "max_candidates: got 2.5; expected an integer >= 1"),
 ])
 def test_bad_inputs_are_refused_with_the_argument_named(change, message):
     pts, nrm = _cloud()
@@ -418,3 +422,21 @@ def test_planner_refuses_a_bad_camera_position():
     pts, _ = _cloud()
     with pytest.raises(ValueError, match="camera_position_base: expected 3 finite numbers"):
         plan_grasp(pts, [1.0, 2.0], np.random.default_rng(0))
+
+
+@settings(max_examples=12, deadline=None)
+@given(sx=st.floats(0.02, 0.15), sy=st.floats(0.02, 0.15), sz=st.floats(0.005, 0.1), yaw=st.floats(-np.pi, np.pi),
+       tilt=st.floats(0.0, 60.0), seed=st.integers(0, 2**16))
+def test_every_feasible_candidate_keeps_the_limits(sx, sy, sz, yaw, tilt, seed):
+    rng = np.random.default_rng(seed)
+    pts, nrm = _view(*_box(rng, (sx, sy, sz), 20_000), yaw, _origin())
+    if len(pts) < 10:
+        return
+    for c in plan_grasps(pts, nrm, rng, support_z_m=BELT_Z, max_tilt_deg=tilt):
+        R = c.T_base_tcp[:3, :3]
+        assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) == pytest.approx(1.0, abs=1e-9)
+        assert c.tilt_deg <= tilt + 1e-6
+        assert antipodal.MIN_WIDTH_M <= c.width_m <= antipodal.MAX_WIDTH_M
+        assert c.terms["fingertip_height_m"] >= antipodal.MIN_SUPPORT_CLEARANCE_M - 1e-9
+        assert c.terms["object_collisions"] <= antipodal.OBJECT_COLLISION_POINTS
+        assert np.isfinite(c.score) and 0.0 <= c.score <= 1.0
