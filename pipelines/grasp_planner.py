@@ -92,14 +92,31 @@ def plan_grasp(points_base, camera_position_base, rng: np.random.Generator, reac
     pts, normals = estimate_normals(points_base, camera_position_base)
     if scene_points_base is not None:
         scene_points_base = thin(scene_points_base, SCENE_VOXEL_M)
-    ranked = plan_grasps(pts, normals, rng, scene_points_base=scene_points_base, support_z_m=support_z_m, **sampler)
+    every = plan_grasps(pts, normals, rng, scene_points_base=scene_points_base, support_z_m=support_z_m,
+                        keep_infeasible=True, **sampler)
+    ranked = [c for c in every if c.feasible]
     if not ranked:
-        return GraspPlan(None, "no feasible grasp: every candidate collides, leaves the stroke or the friction cone",
-                         0, 0)
+        return GraspPlan(None, f"no feasible grasp among {len(every)} candidates: {_why(every)}", 0, 0)
     for tried, candidate in enumerate(ranked, start=1):
         if reachable is None or reachable(candidate.T_base_tcp):
             return GraspPlan(candidate, "", len(ranked), tried)
     return GraspPlan(None, f"none of the {len(ranked)} feasible grasps is reachable", len(ranked), len(ranked))
+
+
+def _why(candidates) -> str:
+    """How many infeasible candidates failed each check (one may fail several)."""
+    from app import antipodal
+
+    counts = {
+        "collide with the scene": sum(c.terms["scene_collisions"] > 0 for c in candidates),
+        "collide with the object": sum(c.terms["object_collisions"] > antipodal.OBJECT_COLLISION_POINTS
+                                       for c in candidates),
+        "have the fingertips too low": sum(c.terms["fingertip_height_m"] < antipodal.MIN_SUPPORT_CLEARANCE_M - 1e-9
+                                           for c in candidates),
+        "are too wide or too narrow": sum(not antipodal.MIN_WIDTH_M <= c.width_m < antipodal.MAX_WIDTH_M
+                                          for c in candidates),
+    }
+    return ", ".join(f"{n} {what}" for what, n in counts.items() if n) or "contacts outside the friction cone"
 
 
 def sim_clouds(classes=BENCH_CLASSES, seed: int = 0, renderer: str = "auto") -> list[ObjectCloud]:

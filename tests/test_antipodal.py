@@ -440,3 +440,17 @@ def test_every_feasible_candidate_keeps_the_limits(sx, sy, sz, yaw, tilt, seed):
         assert c.terms["fingertip_height_m"] >= antipodal.MIN_SUPPORT_CLEARANCE_M - 1e-9
         assert c.terms["object_collisions"] <= antipodal.OBJECT_COLLISION_POINTS
         assert np.isfinite(c.score) and 0.0 <= c.score <= 1.0
+
+
+def test_no_feasible_grasp_comes_with_the_reasons():
+    from pipelines.grasp_planner import plan_grasp
+
+    rng = np.random.default_rng(26)
+    pts, _ = _view(*_box(rng, (0.06, 0.04, 0.05)), 0.0, _origin())
+    around = _origin() + np.column_stack([rng.uniform(-0.15, 0.15, 4000), rng.uniform(-0.15, 0.15, 4000),
+                                          rng.uniform(0.0, 0.2, 4000)])
+    wall = around[np.abs(around[:, :2] - _origin()[:2]).max(axis=1) > 0.04]  # a cage just clear of the box
+    plan = plan_grasp(pts, _origin() + EYE_OFFSET, np.random.default_rng(0), scene_points_base=wall,
+                      support_z_m=BELT_Z)
+    assert plan.candidate is None and plan.feasible == 0
+    assert plan.reason.startswith("no feasible grasp among ") and "collide with the scene" in plan.reason
