@@ -91,8 +91,9 @@ class GuardedObjects(dict):
 
 
 class BeltLine(World):
-    """The cell plus what a conveyor line adds: a feeder that places the next object every
-    ``spacing_m`` of belt travel (the planned events of app.sim.objects.plan_spawns, built-in
+    """The cell plus what a conveyor line adds: a feeder that places the next feed slot's objects
+    (one, or a group side by side) every ``spacing_m`` of belt travel (the planned events of
+    app.sim.objects.plan_spawns, whose ``slot`` and ``along_m`` say when and where; built-in
     classes and the cell's models alike, each with its drawn model, scale or size, and mass), a
     light barrier at the pick line (in "stop-and-go" mode the belt drive's interlock stops the
     belt when it is blocked), a servo that plays a joint path while
@@ -299,9 +300,11 @@ class BeltLine(World):
         if self._settling and self.steps % REST_CHECK_STEPS == 0:
             self._fuse_resting()
         if self.belt_speed_mps > 0:
-            if self._fed < len(self._feed) and self.belt_travel_m >= self._fed * self.spacing_m:
+            # One feed slot every spacing_m of travel; a slot's events (a group) are placed together.
+            while self._fed < len(self._feed) and self.belt_travel_m >= self._feed[self._fed].slot * self.spacing_m:
                 e = self._feed[self._fed]
-                xy = self.conveyor.spawn_point[:2] + e.across_m * self.conveyor.lateral[:2]
+                xy = (self.conveyor.spawn_point[:2] + e.across_m * self.conveyor.lateral[:2]
+                      + e.along_m * self.conveyor.direction[:2])
                 self.spawned.append(self.spawn(e.class_name, xy, e.yaw_rad, size=e.size, mass_kg=e.mass_kg,
                                                rgb=e.rgb, model=e.model))
                 self._fed += 1

@@ -128,22 +128,24 @@ def extrinsic_errors(T_base_cam: np.ndarray, T_base_cam_true: np.ndarray) -> dic
             "rotation_error_deg": rotation_error_deg(T_cam_base, T_cam_base_true)}
 
 
-def load_learned_detector(weights=None):
-    """The shipped (or ``weights``) Mask R-CNN; a missing or bad file fails here, before any work."""
+def load_learned_detector(weights=None, scoring: str = "class"):
+    """The shipped (or ``weights``) Mask R-CNN, scoring its detections by ``scoring`` ("class" or
+    "objectness", detectors.model); a missing or bad file fails here, before any work."""
     from detectors import DEFAULT_WEIGHTS
     from detectors.predictor import MaskRCNNDetector
 
-    return MaskRCNNDetector.load(weights or DEFAULT_WEIGHTS)
+    return MaskRCNNDetector.load(weights or DEFAULT_WEIGHTS, scoring=scoring)
 
 
-def make_detector(kind: str, world, learned=None):
+def make_detector(kind: str, world, learned=None, scoring: str = "class"):
     """A frame detector (``detect(frame) -> list[Detection]``): "oracle" (the segmentation buffer
-    and the world's object registry) or "maskrcnn" (the learned model on frame.rgb; ``learned``:
-    an already loaded :func:`load_learned_detector`)."""
+    and the world's object registry) or "maskrcnn" (the learned model on frame.rgb, loaded with
+    ``scoring``, a scenario's ``detector_scoring``; ``learned``: an already loaded
+    :func:`load_learned_detector`, used with the scoring it was loaded with)."""
     from detectors.oracle import OracleDetector, frame_detector
 
     if kind == "maskrcnn":
-        return frame_detector(learned if learned is not None else load_learned_detector())
+        return frame_detector(learned if learned is not None else load_learned_detector(scoring=scoring))
     if kind == "oracle":
         return OracleDetector.for_world(world)
     raise ValueError(f"detector: got {kind!r}; expected one of {', '.join(DETECTOR_KINDS)}")

@@ -88,14 +88,16 @@ class Episode:
         rng = np.random.default_rng(self.seed)
         T_base_cam, log.calibration_report = calibrate(s, self.seed, self.calibration_file)
         schedule = SpawnSchedule(count=s.objects.count, spacing_m=s.objects.spacing_m, classes=s.objects.classes,
-                                 lateral_jitter_m=s.objects.lateral_jitter_m)
-        events = plan_spawns(schedule, cell.classes, s.belt.speed_mps, cell.time_step_s, rng, models=cell.models)
+                                 lateral_jitter_m=s.objects.lateral_jitter_m, group_size=s.objects.group_size)
+        events = plan_spawns(schedule, cell.classes, s.belt.speed_mps, cell.time_step_s, rng, models=cell.models,
+                             belt=cell.belt)
         # From here a first signal only sets interrupts' flag; _loop ends the episode at its next step.
         with interrupts.deferred(), BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.mode, log.on_step,
                                              guard=self.guard) as line:
             log.bind(line)
             log.start_step = line.steps
-            detector = self.detector if self.detector is not None else make_detector(self.detector_kind, line)
+            detector = self.detector if self.detector is not None else make_detector(self.detector_kind, line,
+                                                                                   scoring=s.detector_scoring)
             if s.faults.spurious_detections_per_frame > 0:
                 detector = SpuriousDetections(detector, s.faults.spurious_detections_per_frame,
                                               np.random.default_rng([self.seed, FAULT_STREAM]))

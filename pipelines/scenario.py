@@ -4,12 +4,13 @@ A scenario is a TOML file (scenarios/NAME.toml, or any path) with the tables bel
 optional and defaults to the default cell. Unknown keys, wrong types and out-of-range values
 raise ValueError naming the key (``belt.speed_mps``), the value and the valid choices.
 
-    name, description, detector ("oracle" | "maskrcnn"), time_limit_s (simulated), duration_s
+    name, description, detector ("oracle" | "maskrcnn"), detector_scoring ("class" | "objectness"),
+                   time_limit_s (simulated), duration_s
     [robot]        model, speed_fraction
     [camera]       eye_m, target_m, fovy_deg, width_px, height_px, depth_noise_m_at_1m, rgb_noise_std, renderer
     [belt]         speed_mps, mode ("tracking" | "stop-and-go"), encoder_noise_m, pick_offset_m, centre_xy_m,
                    top_height_m
-    [objects]      count, classes, spacing_m, lateral_jitter_m
+    [objects]      count, classes, spacing_m, lateral_jitter_m, group_size
     [[objects.models]]  one table per object file: path, class, scale, mass_kg, friction (below)
     [bins]         classes (in angle order), angles_deg, radius_m, height_m, per_class, changeover_s, capacity
     [calibration]  mode ("sim" | "file"), poses, depth_noise_mm, method, file
@@ -31,6 +32,17 @@ Objects from files: each ``[[objects.models]]`` table adds one model to the clas
 draws one uniformly per object (seeded). Refused on load, each with one line naming the key: a
 missing file, an unreadable or empty mesh, one that encloses no volume, and an object whose
 narrowest horizontal side at its largest scale does not fit the open jaws (app.sim.object_models).
+
+Several objects at once: ``objects.group_size = [low, high]`` (integers, default [1, 1]) places
+a group of that many objects (drawn per feed slot, seeded) in each slot, side by side across the
+belt, 0.5 to 5 mm between neighbours' footprints (the drawn sizes' and models' extents turned by
+their yaws), each up to 15 mm along the belt, the group within the belt's width
+(app.sim.objects.plan_spawns); slots stay ``spacing_m`` apart and ``count`` counts objects.
+Refused on load: a group of ``high`` objects of the widest class that cannot lie across the belt.
+
+``detector_scoring``: how the learned detector scores what it finds (detectors.model): "class"
+(one detection per class, by that class' probability) or "objectness" (one per object, by the
+probability that it is an object at all: better at objects of classes it never saw).
 
 See docs/episodes.md for each field's meaning and units.
 """
@@ -57,11 +69,12 @@ from app.sim.config import (
     RobotConfig,
 )
 from app.sim.object_models import PYBULLET_DATA_PREFIX, ObjectModel, measure_model
-from app.sim.objects import OBJECT_CLASSES
+from app.sim.objects import OBJECT_CLASSES, check_group_size, widest_group_m
 from pipelines.toml_schema import build, check_in, check_range, fail, to_plain
 
 SCENARIO_DIR = REPO_ROOT / "scenarios"
 DETECTORS = ("oracle", "maskrcnn")
+DETECTOR_SCORINGS = ("class", "objectness")  # detectors.model.SCORINGS, named here without importing torch
 BELT_MODES = ("tracking", "stop-and-go")
 TIME_LIMIT_TAIL_S = 30.0  # after the last object is fed, time for it to be picked
 MAX_TIME_LIMIT_S = 36000.0  # ten simulated hours
@@ -178,13 +191,15 @@ class ModelSpec:
 @dataclass(frozen=True)
 class ObjectsSpec:
     """count objects of ``classes`` (drawn uniformly, seeded), ``spacing_m`` apart along the belt
-    (measured by belt travel: a stopped belt feeds nothing), ``lateral_jitter_m`` across it.
+    (measured by belt travel: a stopped belt feeds nothing), ``lateral_jitter_m`` across it;
+    ``group_size`` (low, high) of them per feed slot, side by side (the module docstring).
     models: objects from files, whose classes ``classes`` may name."""
 
     count: int = 6
     classes: tuple[str, ...] = ("box", "cylinder")
     spacing_m: float = 0.4
     lateral_jitter_m: float = 0.08
+    group_size: tuple[int, int] = (1, 1)
     models: tuple[ModelSpec, ...] = ()
 
     def check(self, p: str) -> None:
@@ -198,6 +213,18 @@ class ObjectsSpec:
         check_range(f"{p}.lateral_jitter_m", self.lateral_jitter_m, 0.0, 0.15)
         if len(self.models) > MAX_MODELS:
             fail(f"{p}.models", f"{len(self.models)} tables", f"at most {MAX_MODELS} [[objects.models]] tables")
+        check_group_size(f"{p}.group_size", self.group_size)
+        high = self.group_size[1]
+        if high > 1:
+            width = widest_group_m(self.classes, high, self.object_models())
+            if width > BeltConfig.width_m:
+                fail(f"{p}.group_size", list(self.group_size),
+                     f"groups that fit across the {BeltConfig.width_m:g} m belt: {high} objects of the widest of "
+                     f"{', '.join(self.classes)} with their gaps take up to {width:.3g} m; use a smaller high")
+
+    @property
+    def mean_group_size(self) -> float:
+        return (self.group_size[0] + self.group_size[1]) / 2
 
     @property
     def known_classes(self) -> tuple[str, ...]:
@@ -334,6 +361,7 @@ class Scenario:
     name: str = "default"
     description: str = ""
     detector: str = "oracle"
+    detector_scoring: str = "class"
     time_limit_s: float = 120.0
     duration_s: float = 0.0
     robot: RobotSpec = field(default_factory=RobotSpec)
@@ -349,6 +377,7 @@ class Scenario:
 
     def check(self, p: str = "") -> None:
         check_in("detector", self.detector, DETECTORS)
+        check_in("detector_scoring", self.detector_scoring, DETECTOR_SCORINGS)
         check_range("time_limit_s", self.time_limit_s, 1.0, MAX_TIME_LIMIT_S)
         if self.duration_s != 0.0:
             check_range("duration_s", self.duration_s, 1.0, MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S)
@@ -388,14 +417,15 @@ class Scenario:
         return self.replace(objects={"count": count}, time_limit_s=max(self.time_limit_s, limit))
 
     def with_duration(self, duration_s: float) -> Scenario:
-        """A copy that feeds objects at the scenario's arrival rate (one every ``objects.spacing_m``
-        of belt travel) for ``duration_s`` simulated seconds, then allows TIME_LIMIT_TAIL_S for the
-        last ones to be picked: ``objects.count`` is the number fed in that time."""
+        """A copy that feeds objects at the scenario's arrival rate (one slot every
+        ``objects.spacing_m`` of belt travel) for ``duration_s`` simulated seconds, then allows
+        TIME_LIMIT_TAIL_S for the last ones to be picked: ``objects.count`` is the number fed in that
+        time (slots times the mean group size, for groups)."""
         if not (isinstance(duration_s, (int, float)) and 1.0 <= duration_s <= MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S):
             fail("duration_s", duration_s,
                  f"a number of simulated seconds in [1, {MAX_TIME_LIMIT_S - TIME_LIMIT_TAIL_S:g}]")
         travel_m = duration_s * self.belt.speed_mps - BeltConfig.length_m / 2
-        count = max(1, int(travel_m // self.objects.spacing_m))
+        count = max(1, int(int(travel_m // self.objects.spacing_m) * self.objects.mean_group_size))
         if count > MAX_OBJECTS:
             fail("duration_s", duration_s, f"at most {MAX_OBJECTS} objects fed (this one feeds {count})")
         return self.replace(objects={"count": count}, duration_s=float(duration_s),

@@ -47,7 +47,9 @@ class ObjectModel:
     1 in the file's frame: extent_m (3,) [m] (a URDF's: its collision AABB), centre_m (3,) [m]
     (a mesh's centre of mass), concave (a mesh V-HACD decomposes), rgb (the .mtl's diffuse colour,
     None when it has a texture) and own_look (the file brings its own colour or texture: no colour
-    is drawn), sha256 (the file's content).
+    is drawn), sha256 (the file's content), footprint_centre_m (2,) [m]: the centre of the
+    horizontal extent relative to the point the body is placed at (a mesh: its centre of mass; a
+    URDF: its base frame), for laying objects side by side (app.sim.objects.footprint_across_m).
     """
 
     name: str
@@ -63,6 +65,7 @@ class ObjectModel:
     rgb: tuple[float, float, float] | None = None
     own_look: bool = False
     sha256: str = ""
+    footprint_centre_m: tuple[float, float] = (0.0, 0.0)
 
 
 def resolve_model_path(text: str, base_dir: str | Path | None = None) -> Path:
@@ -108,8 +111,8 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
     common = dict(name=name or path.stem, class_name=class_name, path=str(path), scale=tuple(scale),
                   mass_kg=tuple(mass_kg), friction=float(friction), sha256=hashlib.sha256(content).hexdigest())
     if suffix == ".urdf":
-        extent, own_look = _measure_urdf(path, lambda why: refuse("path", text, why))
-        model = ObjectModel(kind="urdf", extent_m=extent, own_look=own_look, **common)
+        extent, centre_xy, own_look = _measure_urdf(path, lambda why: refuse("path", text, why))
+        model = ObjectModel(kind="urdf", extent_m=extent, own_look=own_look, footprint_centre_m=centre_xy, **common)
     else:
         try:
             mesh = read_mesh(path)
@@ -122,8 +125,11 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
             refuse("path", text, f"a solid mesh (this one encloses no volume: {size} m at scale 1)")
         concave = not (mesh.is_closed() and abs(mesh.signed_volume()) >= CONVEX_FILL * hull)
         look = obj_look(path)
-        model = ObjectModel(kind="mesh", extent_m=extent, centre_m=tuple(float(v) for v in mesh.centroid()),
+        centroid = mesh.centroid()
+        box_centre = (mesh.lower + mesh.upper) / 2 - centroid
+        model = ObjectModel(kind="mesh", extent_m=extent, centre_m=tuple(float(v) for v in centroid),
                             concave=concave, rgb=None if look.textured else look.rgb, own_look=look.own,
+                            footprint_centre_m=(float(box_centre[0]), float(box_centre[1])),
                             **common)  # a texture is drawn untinted (white)
     narrowest = min(model.extent_m[0], model.extent_m[1])
     limit = max_object_width_m()
@@ -136,9 +142,10 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
     return model
 
 
-def _measure_urdf(path: Path, refuse) -> tuple[tuple[float, float, float], bool]:
-    """(collision extent at scale 1 [m], whether its visuals carry materials) of a one-link URDF,
-    loaded once in a throwaway physics server."""
+def _measure_urdf(path: Path, refuse) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+    """(collision extent at scale 1 [m], the centre of its horizontal extent relative to the base
+    frame (2,) [m], whether its visuals carry materials) of a one-link URDF, loaded once at the
+    origin in a throwaway physics server."""
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
@@ -160,7 +167,8 @@ def _measure_urdf(path: Path, refuse) -> tuple[tuple[float, float, float], bool]
     extent = tuple(float(v) for v in np.maximum(hi - lo, 0.0))
     if min(extent) <= 1e-4:
         refuse(f"a solid object (its collision shape has no volume: {' x '.join(f'{v:.3g}' for v in extent)} m)")
-    return extent, own_look
+    centre = (lo + hi) / 2
+    return extent, (float(centre[0]), float(centre[1])), own_look
 
 
 def model_cache_dir() -> Path:

@@ -7,10 +7,16 @@ across the belt, which yaw) before anything is simulated, so the same seed gives
 Classes may also come from files (app/sim/object_models.py): the cell's ``models`` (a tuple of
 ObjectModel, passed as data) name their classes; a class with several models draws one uniformly
 per object, then its scale and mass. A model class of a built-in name replaces the built-in one.
+
+Groups: a schedule's ``group_size`` (low, high) places that many objects (drawn per feed slot)
+side by side across the belt, each footprint (the drawn size's rectangle or circle, a model's
+extent at its scale, turned by its yaw) GROUP_GAP_M from the next, each shifted up to
+GROUP_STAGGER_M along the belt, the whole group within the belt's width.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -18,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from app.sim.client import BulletClient
+from app.sim.config import BeltConfig
 
 if TYPE_CHECKING:
     from app.sim.object_models import ObjectModel
@@ -26,6 +33,9 @@ PRIMITIVES = ("box", "cylinder", "sphere")
 # Colours drawn for models without their own: greys and muted hues (never the sphere tool's green).
 MODEL_RGB_LOW = (0.3, 0.25, 0.25)
 MODEL_RGB_HIGH = (0.95, 0.75, 0.95)
+GROUP_GAP_M = (0.0005, 0.005)  # gap between neighbours' footprints in a group [m], drawn: touching or nearly
+GROUP_STAGGER_M = 0.015  # a group's members shifted up to this along the belt [m], drawn
+MAX_GROUP_SIZE = 8
 
 
 @dataclass(frozen=True)
@@ -188,7 +198,10 @@ class SpawnSchedule:
 
     count: how many; spacing_m: distance between consecutive objects along the belt (at the belt
     speed this sets the time between spawns); classes: names drawn uniformly (None: the cell's
-    classes); lateral_jitter_m: uniform offset across the belt; start_step: first spawn.
+    classes); lateral_jitter_m: uniform offset across the belt (of a group: of its centre, as far
+    as the belt's width leaves room); start_step: first spawn; group_size: (low, high) objects per
+    feed slot, drawn uniformly per slot and laid side by side (module docstring); ``count`` counts
+    objects, so the last group may be smaller.
     """
 
     count: int
@@ -196,6 +209,7 @@ class SpawnSchedule:
     classes: tuple[str, ...] | None = None
     lateral_jitter_m: float = 0.1
     start_step: int = 0
+    group_size: tuple[int, int] = (1, 1)
 
     def __post_init__(self):
         if not isinstance(self.count, int) or self.count < 0:
@@ -204,13 +218,26 @@ class SpawnSchedule:
             raise ValueError(f"SpawnSchedule.spacing_m: got {self.spacing_m!r}; expected a number > 0")
         if self.lateral_jitter_m < 0:
             raise ValueError(f"SpawnSchedule.lateral_jitter_m: got {self.lateral_jitter_m!r}; expected >= 0")
+        check_group_size("SpawnSchedule.group_size", self.group_size)
+
+
+def check_group_size(key: str, value) -> None:
+    """ValueError naming ``key`` unless ``value`` is (low, high), integers 1 <= low <= high <= MAX_GROUP_SIZE."""
+    ok = (isinstance(value, tuple | list) and len(value) == 2
+          and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+          and 1 <= value[0] <= value[1] <= MAX_GROUP_SIZE)
+    if not ok:
+        shown = list(value) if isinstance(value, tuple) else value
+        raise ValueError(f"{key}: got {shown!r}; expected [low, high], integers with 1 <= low <= high <= "
+                         f"{MAX_GROUP_SIZE} (objects per feed slot)")
 
 
 @dataclass(frozen=True)
 class SpawnEvent:
-    """One planned spawn: at simulation ``step``, ``class_name`` at ``across_m`` from the belt's
-    centre line with ``yaw_rad``; size, mass and colour already drawn; for a model class, which
-    ``model`` (its name) and, as ``size``, its scale (1,)."""
+    """One planned spawn: at simulation ``step`` (feed ``slot``: the events of one slot are one
+    group, placed together), ``class_name`` at ``across_m`` from the belt's centre line and
+    ``along_m`` downstream of the spawn point, with ``yaw_rad``; size, mass and colour already
+    drawn; for a model class, which ``model`` (its name) and, as ``size``, its scale (1,)."""
 
     step: int
     class_name: str
@@ -220,30 +247,147 @@ class SpawnEvent:
     mass_kg: float
     rgb: tuple[float, float, float] | None
     model: str | None = None
+    slot: int = 0
+    along_m: float = 0.0
+
+
+@functools.cache
+def _builtin_mesh_extent(urdf: str) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """(extent (3,), footprint centre (2,)) [m] at scale 1 of a built-in mesh class's URDF."""
+    from app.sim.object_models import PYBULLET_DATA_PREFIX, measure_model
+
+    m = measure_model(PYBULLET_DATA_PREFIX + urdf, "", (1.0, 1.0), (0.1, 0.1), 0.8, "ObjectClass.urdf")
+    return m.extent_m, m.footprint_centre_m
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """An object's floor-plan outline in its body frame [m]: a rectangle of half sides
+    ``half_x``, ``half_y`` centred at ``centre_xy`` from the body's placement point, or a circle of
+    radius ``half_x`` (``circle``) about it."""
+
+    half_x: float
+    half_y: float
+    centre_xy: tuple[float, float] = (0.0, 0.0)
+    circle: bool = False
+
+    def across_m(self, yaw_rad: float, direction_rad: float) -> tuple[float, float]:
+        """(low, high) [m] of the outline, yawed by ``yaw_rad``, along the floor-plan direction at
+        ``direction_rad``, relative to the placement point."""
+        if self.circle:
+            return -self.half_x, self.half_x
+        a = yaw_rad - direction_rad
+        c, s = math.cos(a), math.sin(a)
+        centre = self.centre_xy[0] * c - self.centre_xy[1] * s
+        half = self.half_x * abs(c) + self.half_y * abs(s)
+        return centre - half, centre + half
+
+    @property
+    def widest_m(self) -> float:
+        """The outline's largest width over all yaws [m] (a rectangle's diagonal)."""
+        return 2 * self.half_x if self.circle else 2 * math.hypot(self.half_x, self.half_y)
+
+
+def footprint(class_name: str, size, models: tuple[ObjectModel, ...] = (), model: str | None = None) -> Footprint:
+    """The floor-plan outline of one drawn object: ``size`` as drawn (a model class's: (scale,)),
+    ``model`` the model's name (model classes)."""
+    of_class = class_models(models, class_name)
+    if of_class:
+        chosen = next((m for m in of_class if m.name == model), of_class[0])
+        scale = float(size[0])
+        return Footprint(chosen.extent_m[0] * scale / 2, chosen.extent_m[1] * scale / 2,
+                         (chosen.footprint_centre_m[0] * scale, chosen.footprint_centre_m[1] * scale))
+    cls = object_class(class_name)
+    if cls.shape == "box":
+        return Footprint(size[0] / 2, size[1] / 2)
+    if cls.shape in ("cylinder", "sphere"):
+        return Footprint(size[0], size[0], circle=True)
+    extent, centre = _builtin_mesh_extent(cls.urdf)
+    scale = float(size[0])
+    return Footprint(extent[0] * scale / 2, extent[1] * scale / 2, (centre[0] * scale, centre[1] * scale))
+
+
+def widest_footprint_m(class_name: str, models: tuple[ObjectModel, ...] = ()) -> float:
+    """The widest floor-plan outline [m] an object of ``class_name`` can be drawn with, over all
+    yaws: its largest size (a model class: each model at its largest scale)."""
+    of_class = class_models(models, class_name)
+    if of_class:
+        return max(footprint(class_name, (m.scale[1],), models, m.name).widest_m for m in of_class)
+    return footprint(class_name, object_class(class_name).size_high).widest_m
+
+
+def widest_group_m(classes: tuple[str, ...], group_high: int, models: tuple[ObjectModel, ...] = ()) -> float:
+    """The widest a group of ``group_high`` objects of ``classes`` can lie across the belt [m]:
+    each at the widest outline of any class, the largest gap between neighbours."""
+    widest = max(widest_footprint_m(name, models) for name in classes)
+    return group_high * widest + (group_high - 1) * GROUP_GAP_M[1]
+
+
+def _draw_object(name: str, models: tuple[ObjectModel, ...], rng: np.random.Generator):
+    """(size, mass, rgb, model name or None) of one object of class ``name``."""
+    of_class = class_models(models, name)
+    if of_class:
+        chosen, scale, mass, rgb = draw_model(of_class, rng)
+        return (scale,), mass, rgb, chosen.name
+    size, mass, rgb = draw_instance(object_class(name), rng)
+    return size, mass, rgb, None
 
 
 def plan_spawns(schedule: SpawnSchedule, cell_classes: tuple[str, ...], speed_mps: float, time_step_s: float,
-                rng: np.random.Generator, models: tuple[ObjectModel, ...] = ()) -> list[SpawnEvent]:
+                rng: np.random.Generator, models: tuple[ObjectModel, ...] = (),
+                belt: BeltConfig | None = None) -> list[SpawnEvent]:
     """The schedule's events, drawn once from ``rng`` (same seed, same stream); ``models``: the
-    cell's models (CellConfig.models), whose classes the schedule may name."""
+    cell's models (CellConfig.models), whose classes the schedule may name; ``belt``: the belt
+    groups are laid across (its width and direction; None: the default BeltConfig). A group that
+    does not fit across the belt raises ValueError naming SpawnSchedule.group_size."""
     classes = schedule.classes if schedule.classes is not None else cell_classes
     for name in classes:
         check_class(name, models)
     if schedule.count > 1 and speed_mps <= 0:
         raise ValueError("SpawnSchedule: a stopped belt (speed_mps = 0) cannot space objects; set a speed")
     steps_apart = 0 if speed_mps <= 0 else int(round(schedule.spacing_m / speed_mps / time_step_s))
+    if tuple(schedule.group_size) != (1, 1):
+        return _plan_groups(schedule, classes, steps_apart, rng, models, belt if belt is not None else BeltConfig())
     events = []
     for k in range(schedule.count):
         name = classes[int(rng.integers(len(classes)))]
-        of_class = class_models(models, name)
-        model = None
-        if of_class:
-            chosen, scale, mass, rgb = draw_model(of_class, rng)
-            size, model = (scale,), chosen.name
-        else:
-            size, mass, rgb = draw_instance(object_class(name), rng)
+        size, mass, rgb, model = _draw_object(name, models, rng)
         events.append(SpawnEvent(
             step=schedule.start_step + k * steps_apart, class_name=name,
             across_m=float(rng.uniform(-schedule.lateral_jitter_m, schedule.lateral_jitter_m)),
-            yaw_rad=float(rng.uniform(-math.pi, math.pi)), size=size, mass_kg=mass, rgb=rgb, model=model))
+            yaw_rad=float(rng.uniform(-math.pi, math.pi)), size=size, mass_kg=mass, rgb=rgb, model=model, slot=k))
+    return events
+
+
+def _plan_groups(schedule: SpawnSchedule, classes: tuple[str, ...], steps_apart: int, rng: np.random.Generator,
+                 models: tuple[ObjectModel, ...], belt: BeltConfig) -> list[SpawnEvent]:
+    """Groups of ``schedule.group_size`` objects per slot, side by side across ``belt`` (module docstring)."""
+    across_rad = math.radians(belt.yaw_deg) + math.pi / 2  # the belt's lateral direction (app.sim.conveyor)
+    low, high = schedule.group_size
+    events: list[SpawnEvent] = []
+    slot = 0
+    while len(events) < schedule.count:
+        n = min(int(rng.integers(low, high + 1)), schedule.count - len(events))
+        drawn = []
+        for _ in range(n):
+            name = classes[int(rng.integers(len(classes)))]
+            size, mass, rgb, model = _draw_object(name, models, rng)
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            lo, hi = footprint(name, size, models, model).across_m(yaw, across_rad)
+            drawn.append((name, size, mass, rgb, model, yaw, lo, hi))
+        gaps = rng.uniform(*GROUP_GAP_M, size=n - 1)
+        width = sum(hi - lo for *_, lo, hi in drawn) + float(gaps.sum())
+        room = (belt.width_m - width) / 2
+        if room < 0:
+            raise ValueError(f"SpawnSchedule.group_size: got {list(schedule.group_size)}; a group of {n} drawn "
+                             f"objects takes {width:.3g} m, wider than the {belt.width_m:g} m belt")
+        jitter = min(schedule.lateral_jitter_m, room)
+        left = float(rng.uniform(-jitter, jitter)) - width / 2  # the group's edge at -lateral
+        staggers = rng.uniform(-GROUP_STAGGER_M, GROUP_STAGGER_M, size=n) if n > 1 else np.zeros(1)
+        for i, (name, size, mass, rgb, model, yaw, lo, hi) in enumerate(drawn):
+            events.append(SpawnEvent(step=schedule.start_step + slot * steps_apart, class_name=name,
+                                     across_m=left - lo, yaw_rad=yaw, size=size, mass_kg=mass, rgb=rgb, model=model,
+                                     slot=slot, along_m=float(staggers[i])))
+            left += hi - lo + (float(gaps[i]) if i < n - 1 else 0.0)
+        slot += 1
     return events
