@@ -20,6 +20,7 @@ from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from app.sim.trajectory import JointPath
 
 MAX_STEP_JUMP_RAD = 0.05  # between consecutive physics steps: more is an IK branch change
+MIN_APPROACH_COS = 0.5  # approaches up to 60 deg from straight down
 INTERCEPT_ITERATIONS = 5  # arrival time <-> intercept point, until they agree within a step
 
 
@@ -53,10 +54,12 @@ class BeltSync:
         self.limits = limits
 
     def pose_at(self, T_belt_tcp: np.ndarray, clock: BeltClock, t_s: float, height_m: float = 0.0) -> np.ndarray:
-        """The grasp pose (4, 4) in the base frame at time ``t_s``, ``height_m`` above it."""
+        """The grasp pose (4, 4) in the base frame at time ``t_s``, drawn back along its approach
+        axis (the TCP's z) until it is ``height_m`` higher (straight up for a top-down grasp)."""
         T = T_belt_tcp.copy()
         T[:3, 3] += float(clock.travel_at(t_s)) * self.direction
-        T[2, 3] += height_m
+        if height_m:
+            T[:3, 3] -= height_m / max(-T[2, 2], MIN_APPROACH_COS) * T[:3, 2]
         return T
 
     def follow(self, T_belt_tcp, clock: BeltClock, t0_s: float, heights_m: np.ndarray, q_seed) -> JointPath | None:

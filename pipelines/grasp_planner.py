@@ -103,6 +103,18 @@ def plan_grasp(points_base, camera_position_base, rng: np.random.Generator, reac
     return GraspPlan(None, f"none of the {len(ranked)} feasible grasps is reachable", len(ranked), len(ranked))
 
 
+def ranked_grasps(points_base, camera_position_base, rng: np.random.Generator, scene_points_base=None,
+                  support_z_m: float | None = None, top: int = 4, **sampler) -> list[GraspCandidate]:
+    """The ``top`` best feasible candidates, best first (reachability is the caller's to try)."""
+    pts, normals = estimate_normals(points_base, camera_position_base)
+    if scene_points_base is not None and len(scene_points_base):
+        scene_points_base = thin(scene_points_base, SCENE_VOXEL_M)
+    else:
+        scene_points_base = None
+    return plan_grasps(pts, normals, rng, scene_points_base=scene_points_base, support_z_m=support_z_m,
+                       **sampler)[:top]
+
+
 def _why(candidates) -> str:
     """How many infeasible candidates failed each check (one may fail several)."""
     from app import antipodal

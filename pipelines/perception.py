@@ -39,6 +39,10 @@ class PerceivedObject:
     obb_extent_m: np.ndarray  # (3,) [m]
     grasp: GraspPose
     pixels: int  # mask pixels used
+    # Grasps planned on the cloud (pipelines/grasp_planner.py), best first, each as
+    # (T_top_down_to_tcp (4, 4), width [m], family): relative to ``grasp.T_base_tcp``, so they move
+    # with the object wherever the top-down pose is tracked to. Empty when not planned.
+    planned: tuple = ()
 
 
 def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
@@ -59,12 +63,15 @@ def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_ca
 
 
 def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray, far_m: float | None = None,
-             ply_dir: str | Path | None = None, grip_depth_m: float = 0.03) -> list[PerceivedObject]:
+             ply_dir: str | Path | None = None, grip_depth_m: float = 0.03, plan_for=None,
+             support_z_m: float | None = None, rng: np.random.Generator | None = None) -> list[PerceivedObject]:
     """Objects (base frame) from detections (each with ``mask``, ``class_name``, ``score``).
 
     depth_m: (H, W) [m] along the optical axis; K: (3, 3); T_base_cam: (4, 4) from calibration.
     Detections whose cleaned cloud has fewer than MIN_POINTS points are dropped. With
-    ``ply_dir`` each object's cloud is written there as PLY.
+    ``ply_dir`` each object's cloud is written there as PLY. ``plan_for(class_name) -> bool``:
+    which objects also get grasps planned on their cloud (``planned``), the other objects' clouds
+    as their scene, the belt at ``support_z_m``, sampled with ``rng``.
     """
     depth_m = np.asarray(depth_m)
     if depth_m.ndim != 2:
@@ -86,4 +93,21 @@ def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndar
         grasp = top_down_grasp(pts, grip_depth_m=grip_depth_m)
         out.append(PerceivedObject(det.class_name, float(det.score), pts, pts.mean(axis=0), np.asarray(obb.center),
                                    np.asarray(obb.extent), grasp, pixels))
+    if plan_for is not None:
+        out = [_with_planned(o, out, T_base_cam, support_z_m, rng) if plan_for(o.class_name) else o for o in out]
     return out
+
+
+def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_cam, support_z_m, rng):
+    """``obj`` with its grasps planned on its cloud, the others' clouds as the scene."""
+    import dataclasses
+
+    from pipelines.grasp_planner import ranked_grasps
+
+    scene = [o.points_base for o in others if o is not obj]
+    candidates = ranked_grasps(obj.points_base, np.asarray(T_base_cam)[:3, 3],
+                               rng if rng is not None else np.random.default_rng(0),
+                               scene_points_base=np.concatenate(scene) if scene else None, support_z_m=support_z_m)
+    T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
+    planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family) for c in candidates)
+    return dataclasses.replace(obj, planned=planned)

@@ -37,6 +37,9 @@ ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may
 ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
+# Detected classes whose top-down grasp is the whole plan (boxes, cylinders standing, spheres);
+# every other object also gets grasps planned on its cloud (pipelines/grasp_planner.py).
+TOP_DOWN_CLASSES = ("box", "cylinder", "sphere")
 OTHER = "other"  # the class of objects the detector knows no class for, and of their bin
 EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of its object: not tracked yet
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
@@ -74,6 +77,7 @@ class LineController:
         self.fills = {name: BinFill(b.centre_xy, b.inner_size, b.floor_z, b.rim_z, scenario.bins.capacity)
                       for name, b in cell.bins.items()}
         self.changing: set[str] = set()  # bins sent for a change, not yet back
+        self.rng = np.random.default_rng(0)  # the grasp planner's sampling (the controller's own)
 
     # -- perception ---------------------------------------------------------------------------
     def observe(self) -> float:
@@ -83,7 +87,9 @@ class LineController:
         self.log.phase = "perceive"
         seen = self.cell.detect()
         whole = [d for d in seen.detections if not touches_edge(d.mask)]  # cut off by the frame: wait for it
-        perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m)
+        perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m,
+                             plan_for=lambda name: name not in TOP_DOWN_CLASSES,
+                             support_z_m=float(self.cell.belt.pick_point[2]), rng=self.rng)
         self.log.overlay = list(seen.detections)
         belt = self.cell.belt
         in_zone = [o for o in perceived
@@ -274,9 +280,9 @@ class StopAndGoController(LineController):
         for attempt in range(1 + g.retries):
             track.attempts += 1
             travel, _ = cell.encoder.read()
-            T = self.planner.grasp_pose_from(track.T_base_tcp(travel), track.grasp)
+            T = track.T_base_tcp(travel)
             att.grasp_width_m = float(track.grasp.width_m)
-            held, att.reason = self._grasp(T, track.grasp, att, mark)
+            held, att.reason = self._grasp(T, track.grasp, track.planned, att, mark)
             if held:
                 break
             self.log.phase = "retry" if attempt < g.retries else "give up"
@@ -300,14 +306,15 @@ class StopAndGoController(LineController):
             self._place(att, mark)
         self.finish(att, start_wall, phases)
 
-    def _grasp(self, T: np.ndarray, grasp, att: Attempt, mark) -> tuple[bool, str]:
-        """Approach above, descend, close, lift; (holding, reason)."""
+    def _grasp(self, T: np.ndarray, grasp, planned, att: Attempt, mark) -> tuple[bool, str]:
+        """Approach above, descend, close, lift the object perceived with its top-down grasp at
+        ``T`` (and ``planned`` grasps, PickPlanner.plan); (holding, reason)."""
         g = self.scenario.grasp
         cell = self.cell
         arm = cell.arm
         self.log.phase = "approach"
         t = cell.time_s
-        T, T_above, q_above = self.planner.plan_grasp(T, grasp, att)
+        T, T_above, q_above = self.planner.plan(T, grasp, planned, att)
         if T is None:
             return False, "IK: no collision-free solution for the grasp (any jaw direction)"
         att.grasp_T_base_tcp = T.tolist()

@@ -24,6 +24,7 @@ JAW_MARGIN_M = 0.02  # open jaws this much wider than the side they close across
 # A continuation step whose solution moves any axis further than this has jumped to another IK
 # branch: the step is refused.
 MAX_JOINT_JUMP_RAD = 0.5
+MIN_APPROACH_COS = 0.5  # a planned approach is at most 60 deg from straight down (the planner keeps 45)
 
 
 class PickPlanner:
@@ -44,6 +45,65 @@ class PickPlanner:
         floor_z = self.cell.belt.pick_point[2] + FINGERTIP_BEYOND_TCP_M + self.settings.fingertip_clearance_m
         T[2, 3] = max(T[2, 3], floor_z, grasp.top_z_m - MAX_TCP_BELOW_TOP_M)
         return T
+
+    def plan(self, T_seen: np.ndarray, grasp, planned, rec):
+        """(T_grasp, T_above, q_above) for an object whose top-down grasp is perceived at
+        ``T_seen`` (where the object is now): the first of its ``planned`` grasps (each
+        (T_top_down_to_tcp, width, family), pipelines/perception.py) the arm reaches, else the
+        top-down grasp's best jaw direction (:meth:`plan_grasp`)."""
+        for T_rel, width, _family in planned:
+            Tg, Ta, q = self._plan_tilted(self.planned_pose(np.asarray(T_seen) @ T_rel), grasp, width, rec)
+            if Tg is not None:
+                return Tg, Ta, q
+        return self.plan_grasp(self.grasp_pose_from(T_seen, grasp), grasp, rec)
+
+    def planned_pose(self, T_base_tcp: np.ndarray) -> np.ndarray:
+        """A planned grasp pose with the finger tips kept above the belt along its approach."""
+        T = np.asarray(T_base_tcp, dtype=float).copy()
+        floor_z = self.cell.belt.pick_point[2] + self.settings.fingertip_clearance_m
+        T[2, 3] = max(T[2, 3], floor_z + FINGERTIP_BEYOND_TCP_M * max(-T[2, 2], 0.0))
+        return T
+
+    @staticmethod
+    def above(Tg: np.ndarray, z_m: float) -> np.ndarray:
+        """``Tg`` drawn back along its approach axis (its z) until the TCP is at height ``z_m``."""
+        Ta = Tg.copy()
+        back = (z_m - Tg[2, 3]) / max(-Tg[2, 2], MIN_APPROACH_COS)
+        Ta[:3, 3] = Tg[:3, 3] - back * Tg[:3, 2]
+        return Ta
+
+    def _plan_tilted(self, T: np.ndarray, grasp, width_m: float, rec):
+        """Like :meth:`plan_grasp` for a grasp planned on the cloud (any approach within the
+        planner's tilt): the pose and its half turn about the approach axis (the jaw is
+        symmetric), approached along that axis from the height the top-down grasp would use."""
+        arm = self.cell.arm
+        q_ref = self.pick_ready_q()
+        T_ready_above = self._T_ready.copy()
+        T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], grasp.top_z_m + FINGERTIP_BEYOND_TCP_M)
+                                + self.settings.approach_height_m]
+        ready = arm.solver.solve(T_ready_above, q_ref)
+        rec.ik_iterations += int(ready.iterations)
+        if not ready.success:
+            return None, None, None
+        yaw_ready = float(np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
+        options = []
+        for continuation in (True, False):
+            for turn in (0.0, np.pi):
+                Tg = T.copy()
+                Tg[:3, :3] = T[:3, :3] @ rot_z(turn)
+                Ta = self.above(Tg, T_ready_above[2, 3])
+                dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0])) - yaw_ready
+                dyaw = (dyaw + np.pi) % (2 * np.pi) - np.pi
+                self._grasp_option(q_ref, ready.q, T_ready_above, 0.0, Tg, Ta, dyaw, grasp, rec, options,
+                                   continuation)
+            if options:
+                break
+        if not options:
+            return None, None, None
+        _, Tg, Ta, ik, _ = min(options, key=lambda o: o[0])
+        rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
+        rec.grasp_width_m = float(width_m)
+        return Tg, Ta, ik.q
 
     def pick_ready_q(self) -> np.ndarray:
         """The reference every grasp is solved near: home (beside the pick zone, TCP down)."""

@@ -117,8 +117,8 @@ class TrackingController(LineController):
                     ZONE_AHEAD_M - LEAVE_MARGIN_M:
                 continue  # gone before a follow could end
             att = self.new_attempt(track)
-            T_now = self.planner.grasp_pose_from(track.T_base_tcp(float(clock.travel_at(t_guess))), track.grasp)
-            Tg, _, q_above = self.planner.plan_grasp(T_now, track.grasp, att)
+            Tg, _, q_above = self.planner.plan(track.T_base_tcp(float(clock.travel_at(t_guess))), track.grasp,
+                                               track.planned, att)
             if Tg is None:
                 continue
             T_belt = self.tracks.to_belt(Tg, float(clock.travel_at(t_guess)))

@@ -38,6 +38,7 @@ class Track:
     unseen: int = 0  # frames in a row that should have shown it and did not
     retry_after: int = 0  # after an empty grasp: attempt again only once detected this many times
     state: str = "open"
+    planned: tuple = ()  # the latest sighting's planned grasps, relative to T_belt_tcp (perception)
 
     @property
     def class_name(self) -> str:
@@ -101,6 +102,7 @@ class TrackBook:
                 continue  # given up or done: remembered, not refreshed
             else:
                 track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
+            track.planned = getattr(obj, "planned", ())
             track.votes[obj.class_name] += 1
             track.scores.append(float(obj.score))
             track.detections += 1
