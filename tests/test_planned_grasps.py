@@ -1,0 +1,60 @@
+"""Grasps planned on the cloud, executed: approach along the grasp's own axis, relative poses kept
+by the tracks, the belt-synchronous path drawn back along the approach."""
+
+from collections import namedtuple
+
+import numpy as np
+import pytest
+
+from app.grasp import GraspPose
+from app.spatial import rot_x
+from pipelines.belt_sync import BeltClock, BeltSync
+from pipelines.pick_planner import PickPlanner
+from pipelines.tracks import TrackBook
+
+
+def tilted(deg: float, position=(1.0, 0.2, 0.85)) -> np.ndarray:
+    """A grasp pose whose approach (TCP z) is ``deg`` from straight down."""
+    T = np.eye(4)
+    T[:3, :3] = rot_x(np.pi) @ rot_x(np.radians(deg))
+    T[:3, 3] = position
+    return T
+
+
+@pytest.mark.parametrize("deg", [0.0, 20.0, 45.0])
+def test_the_approach_pose_lies_on_the_grasp_axis_at_the_asked_height(deg):
+    Tg = tilted(deg)
+    Ta = PickPlanner.above(Tg, 1.0)
+    assert Ta[2, 3] == pytest.approx(1.0)
+    offset = Ta[:3, 3] - Tg[:3, 3]
+    assert np.allclose(np.cross(offset, Tg[:3, 2]), 0.0, atol=1e-12)  # along the approach axis
+    assert offset @ Tg[:3, 2] < 0  # behind the grasp, not beyond it
+    assert np.allclose(Ta[:3, :3], Tg[:3, :3])
+
+
+@pytest.mark.parametrize("deg", [0.0, 30.0])
+def test_the_belt_synchronous_pose_is_drawn_back_along_the_approach(deg):
+    sync = BeltSync(chain=None, solver=None, direction=[0.0, 1.0, 0.0], dt_s=1 / 240, limits=None)
+    clock = BeltClock(time_s=0.0, travel_m=0.0, speed_mps=0.2)
+    T_belt = tilted(deg)
+    at = sync.pose_at(T_belt, clock, 1.0)
+    up = sync.pose_at(T_belt, clock, 1.0, height_m=0.1)
+    assert at[1, 3] == pytest.approx(T_belt[1, 3] + 0.2)  # one second of belt travel
+    assert up[2, 3] - at[2, 3] == pytest.approx(0.1)
+    assert np.allclose(np.cross(up[:3, 3] - at[:3, 3], T_belt[:3, 2]), 0.0, atol=1e-12)
+    if deg == 0.0:  # a top-down grasp goes straight up
+        assert np.allclose(up[:2, 3], at[:2, 3])
+
+
+def test_tracks_keep_the_latest_planned_grasps_relative_to_the_top_down_pose():
+    Seen = namedtuple("Seen", "grasp class_name score planned")
+    T = np.eye(4)
+    T[:3, 3] = [1.0, 0.2, 0.85]
+    grasp = GraspPose(T, T[:3, 3], 0.88, 0.05, 0.07, 100)
+    book = TrackBook([0.0, 1.0, 0.0])
+    rel = np.linalg.inv(T) @ tilted(20.0, (1.02, 0.2, 0.84))
+    book.update([Seen(grasp, "other", 0.9, ((rel, 0.04, "antipodal"),))], travel_m=0.0)
+    track = book.tracks[0]
+    # Where the belt has carried the object 0.3 m, the planned pose moved with it.
+    T_now = track.T_base_tcp(0.3) @ track.planned[0][0]
+    assert np.allclose(T_now[:3, 3], [1.02, 0.5, 0.84]) and np.allclose(T_now[:3, :3], tilted(20.0)[:3, :3])
