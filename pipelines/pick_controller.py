@@ -37,8 +37,9 @@ ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may
 ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
-# Detected classes whose top-down grasp is the whole plan (boxes, cylinders standing, spheres);
-# every other object also gets grasps planned on its cloud (pipelines/grasp_planner.py).
+# Detected classes whose top-down grasp is the whole plan (boxes, cylinders standing, spheres) where
+# the cell has bins for them; every other object also gets grasps planned on its cloud
+# (pipelines/grasp_planner.py).
 TOP_DOWN_CLASSES = ("box", "cylinder", "sphere")
 OTHER = "other"  # the class of objects the detector knows no class for, and of their bin
 EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of its object: not tracked yet
@@ -78,6 +79,7 @@ class LineController:
                       for name, b in cell.bins.items()}
         self.changing: set[str] = set()  # bins sent for a change, not yet back
         self.rng = np.random.default_rng(0)  # the grasp planner's sampling (the controller's own)
+        self.sorted_classes = {b.class_name for b in cell.bins.values()}  # classes with bins of their own
 
     # -- perception ---------------------------------------------------------------------------
     def observe(self) -> float:
@@ -88,7 +90,7 @@ class LineController:
         seen = self.cell.detect()
         whole = [d for d in seen.detections if not touches_edge(d.mask)]  # cut off by the frame: wait for it
         perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m,
-                             plan_for=lambda name: name not in TOP_DOWN_CLASSES,
+                             plan_for=self._plans_on_cloud,
                              support_z_m=float(self.cell.belt.pick_point[2]), rng=self.rng)
         self.log.overlay = list(seen.detections)
         belt = self.cell.belt
@@ -97,6 +99,12 @@ class LineController:
                    and abs(belt.across(o.grasp.T_base_tcp[:3, 3])) <= belt.width_m / 2]
         self.tracks.update(in_zone, seen.travel_m, lambda T: self._in_view(T, seen))
         return seen.travel_m
+
+    def _plans_on_cloud(self, class_name: str) -> bool:
+        """Whether an object detected as ``class_name`` gets grasps planned on its cloud: all but
+        the boxes, cylinders and spheres the cell sorts into their own bins (an object routed to
+        the ``other`` bins is one the cell knows no shape for, whatever its label)."""
+        return class_name not in TOP_DOWN_CLASSES or class_name not in self.sorted_classes
 
     def _in_view(self, T_base_tcp: np.ndarray, seen, margin_px: int = IN_VIEW_MARGIN_PX) -> bool:
         """Whether a grasp point lies in the pick zone and inside the frame (by the calibration and
@@ -115,8 +123,8 @@ class LineController:
     # -- records ------------------------------------------------------------------------------
     def new_attempt(self, track) -> Attempt:
         self.log.phase = "plan"
-        sorted_classes = {b.class_name for b in self.cell.bins.values()}
-        return Attempt(index=len(self.log.attempts), track=track.id, class_name=track.class_among(sorted_classes),
+        return Attempt(index=len(self.log.attempts), track=track.id,
+                       class_name=track.class_among(self.sorted_classes),
                        score=track.score, start_s_sim=self.cell.time_s)
 
     def finish(self, att: Attempt, start_wall: float, phases: dict) -> None:
