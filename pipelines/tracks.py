@@ -39,7 +39,6 @@ class Track:
     retry_after: int = 0  # after an empty grasp: attempt again only once detected this many times
     state: str = "open"
     planned: tuple = ()  # the latest sighting's planned grasps, relative to T_belt_tcp (perception)
-    frames: set = field(default_factory=set)  # the frames (TrackBook.frames counts) that showed it
 
     @property
     def class_name(self) -> str:
@@ -72,7 +71,6 @@ class TrackBook:
         self.direction = np.asarray(direction, dtype=float)
         self.tracks: list[Track] = []  # open tracks and the closed ones still within reach
         self.started = 0  # tracks started so far (the next track's id)
-        self.frames = 0  # frames taken in so far
 
     def to_belt(self, T_base_tcp: np.ndarray, travel_m: float) -> np.ndarray:
         T = np.asarray(T_base_tcp, dtype=float).copy()
@@ -93,7 +91,6 @@ class TrackBook:
         (T_base_tcp -> bool): whether the frame should have shown a track; an open track it
         should have shown MAX_UNSEEN frames in a row and did not is closed as "lost"."""
         touched = []
-        self.frames += 1
         for obj in perceived:
             T_belt = self.to_belt(obj.grasp.T_base_tcp, travel_m)
             track = self.nearest(T_belt)
@@ -106,7 +103,6 @@ class TrackBook:
             else:
                 track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
             track.planned = getattr(obj, "planned", ())
-            track.frames.add(self.frames)
             track.votes[obj.class_name] += 1
             track.scores.append(float(obj.score))
             track.detections += 1
@@ -121,11 +117,9 @@ class TrackBook:
         return touched
 
     def close_duplicates(self, picked: Track) -> None:
-        """Open tracks within DUPLICATE_M of a track just picked were that object: closed, unless one
-        frame showed both (two detections of one frame are two objects: neighbours touching)."""
+        """Open tracks within DUPLICATE_M of a track just picked were that object: closed."""
         for t in self.open_tracks():
-            if t is not picked and not (t.frames & picked.frames) and \
-                    np.linalg.norm(t.T_belt_tcp[:2, 3] - picked.T_belt_tcp[:2, 3]) < DUPLICATE_M:
+            if t is not picked and np.linalg.norm(t.T_belt_tcp[:2, 3] - picked.T_belt_tcp[:2, 3]) < DUPLICATE_M:
                 t.state = "done"
 
     def open_tracks(self) -> list[Track]:
