@@ -37,10 +37,6 @@ ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may
 ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
-# Detected classes whose top-down grasp is the whole plan (boxes, cylinders standing, spheres) where
-# the cell has bins for them; every other object also gets grasps planned on its cloud
-# (pipelines/grasp_planner.py).
-TOP_DOWN_CLASSES = ("box", "cylinder", "sphere")
 OTHER = "other"  # the class of objects the detector knows no class for, and of their bin
 EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of its object: not tracked yet
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
@@ -101,10 +97,10 @@ class LineController:
         return seen.travel_m
 
     def _plans_on_cloud(self, class_name: str) -> bool:
-        """Whether an object detected as ``class_name`` gets grasps planned on its cloud: all but
-        the boxes, cylinders and spheres the cell sorts into their own bins (an object routed to
-        the ``other`` bins is one the cell knows no shape for, whatever its label)."""
-        return class_name not in TOP_DOWN_CLASSES or class_name not in self.sorted_classes
+        """Whether an object detected as ``class_name`` gets grasps planned on its cloud: the ones
+        the cell sorts into the ``other`` bins (objects it knows no shape for, whatever their
+        label). A class with bins of its own keeps the top-down grasp its episodes were built on."""
+        return class_name == OTHER or class_name not in self.sorted_classes
 
     def _in_view(self, T_base_tcp: np.ndarray, seen, margin_px: int = IN_VIEW_MARGIN_PX) -> bool:
         """Whether a grasp point lies in the pick zone and inside the frame (by the calibration and
