@@ -76,34 +76,12 @@ class PickPlanner:
         """Like :meth:`plan_grasp` for a grasp planned on the cloud (any approach within the
         planner's tilt): the pose and its half turn about the approach axis (the jaw is
         symmetric), approached along that axis from the height the top-down grasp would use."""
-        arm = self.cell.arm
-        q_ref = self.pick_ready_q()
-        T_ready_above = self._T_ready.copy()
-        T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], grasp.top_z_m + FINGERTIP_BEYOND_TCP_M)
-                                + self.settings.approach_height_m]
-        ready = arm.solver.solve(T_ready_above, q_ref)
-        rec.ik_iterations += int(ready.iterations)
-        if not ready.success:
-            return None, None, None
-        yaw_ready = float(np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
-        options = []
-        for continuation in (True, False):
-            for turn in (0.0, np.pi):
-                Tg = T.copy()
-                Tg[:3, :3] = T[:3, :3] @ rot_z(turn)
-                Ta = self.above(Tg, T_ready_above[2, 3])
-                dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0])) - yaw_ready
-                dyaw = (dyaw + np.pi) % (2 * np.pi) - np.pi
-                self._grasp_option(q_ref, ready.q, T_ready_above, 0.0, Tg, Ta, dyaw, grasp, rec, options,
-                                   continuation)
-            if options:
-                break
-        if not options:
-            return None, None, None
-        _, Tg, Ta, ik, _ = min(options, key=lambda o: o[0])
-        rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
-        rec.grasp_width_m = float(width_m)
-        return Tg, Ta, ik.q
+        poses = []
+        for turn in (0.0, np.pi):
+            Tg = T.copy()
+            Tg[:3, :3] = T[:3, :3] @ rot_z(turn)
+            poses.append((Tg, width_m))
+        return self._best_pose(T, grasp, poses, rec)
 
     def pick_ready_q(self) -> np.ndarray:
         """The reference every grasp is solved near: home (beside the pick zone, TCP down)."""
@@ -125,33 +103,40 @@ class PickPlanner:
         home in one go reached other branches: wrist flips whose carry flung the object out of
         the fingers. Along the home branch the jaw turns only about -80..+45 deg before axis 4
         meets its limit or the elbow changes branch: the quarter turns keep every box inside it."""
-        top_z_m = grasp.top_z_m
+        turns = [0.0, np.pi]
+        if grasp.length_m + JAW_MARGIN_M <= 2 * self.cell.gripper_travel_m:
+            turns += [np.pi / 2, -np.pi / 2]
+        poses = []
+        for turn in turns:
+            Tg = T.copy()
+            Tg[:3, :3] = rot_z(turn) @ T[:3, :3]
+            poses.append((Tg, grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m))
+        return self._best_pose(T, grasp, poses, rec)
+
+    def _best_pose(self, T: np.ndarray, grasp, poses, rec):
+        """(T_grasp, T_above, q_above) for the best of ``poses`` ((T_grasp, width) each) that the
+        arm reaches from the home pose moved above ``T`` (see plan_grasp), approached along each
+        pose's own axis; (None, None, None) when none works."""
         arm = self.cell.arm
         q_ref = self.pick_ready_q()
         T_ready_above = self._T_ready.copy()
-        T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], top_z_m + FINGERTIP_BEYOND_TCP_M)
+        T_ready_above[:3, 3] = [T[0, 3], T[1, 3], max(T[2, 3], grasp.top_z_m + FINGERTIP_BEYOND_TCP_M)
                                 + self.settings.approach_height_m]
         ready = arm.solver.solve(T_ready_above, q_ref)
         rec.ik_iterations += int(ready.iterations)
         if not ready.success:
             return None, None, None
         yaw_ready = float(np.arctan2(self._T_ready[1, 0], self._T_ready[0, 0]))
-        turns = [0.0, np.pi]
-        if grasp.length_m + JAW_MARGIN_M <= 2 * self.cell.gripper_travel_m:
-            turns += [np.pi / 2, -np.pi / 2]
-        options, candidates = [], []
-        for turn in turns:
-            Tg = T.copy()
-            Tg[:3, :3] = rot_z(turn) @ T[:3, :3]
-            Ta = Tg.copy()  # the finger tips approach_height_m above the object's top
-            Ta[2, 3] = T_ready_above[2, 3]
+        candidates = []
+        for Tg, width in poses:
+            Ta = self.above(Tg, T_ready_above[2, 3])  # the finger tips approach_height_m above the top
             dyaw = float(np.arctan2(Tg[1, 0], Tg[0, 0])) - yaw_ready
             dyaw = (dyaw + np.pi) % (2 * np.pi) - np.pi
-            candidates.append((turn, Tg, Ta, dyaw))
+            candidates.append((Tg, Ta, dyaw, width))
+        options = []
         for continuation in (True, False):
-            for turn, Tg, Ta, dyaw in candidates:
-                self._grasp_option(q_ref, ready.q, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec,
-                                   options, continuation)
+            for Tg, Ta, dyaw, width in candidates:
+                self._grasp_option(q_ref, ready.q, T_ready_above, width, Tg, Ta, dyaw, rec, options, continuation)
             if options:
                 break
         if not options:
@@ -161,8 +146,8 @@ class PickPlanner:
         rec.grasp_width_m = float(width)
         return Tg, Ta, ik.q
 
-    def _grasp_option(self, q_ref, q_ready, T_ready_above, turn, Tg, Ta, dyaw, grasp, rec,
-                      options, continuation: bool) -> None:
+    def _grasp_option(self, q_ref, q_ready, T_ready_above, width, Tg, Ta, dyaw, rec, options,
+                      continuation: bool) -> None:
         """Solve one jaw direction (see plan_grasp) and append it to ``options`` when it works.
         Without ``continuation`` (the fallback when no direction works along the home branch),
         the turned pose is solved straight from the home branch above the object; the carry then
@@ -188,7 +173,6 @@ class PickPlanner:
             return
         if self.cell.arm_clearance(ik_g.q) < MIN_ARM_CLEARANCE_M:
             return
-        width = grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m
         options.append((float(np.max(np.abs(ik_a.q - q_ref))), Tg, Ta, ik_a, width))
 
 
