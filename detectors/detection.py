@@ -18,7 +18,8 @@ class Detection:
     class_name: the object class (one of the detector's ``classes``); label: its index in
     1..len(classes) (0 is background and never returned); score: confidence in [0, 1] (an oracle
     gives 1.0); box_xyxy: (4,) float64 [x0, y0, x1, y1] in pixels, x right, y down, x1/y1
-    exclusive; mask: (H, W) bool instance mask at the frame's resolution.
+    exclusive; mask: (H, W) bool instance mask at the frame's resolution; class_share: how much of
+    the object probability its class holds, in (0, 1] (1.0 where the detector scores by class).
     """
 
     class_name: str
@@ -26,6 +27,7 @@ class Detection:
     score: float
     box_xyxy: np.ndarray
     mask: np.ndarray
+    class_share: float = 1.0
 
     def __post_init__(self):
         box = np.asarray(self.box_xyxy, dtype=np.float64)

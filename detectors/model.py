@@ -46,6 +46,9 @@ class ScoredRoIHeads(RoIHeads):
     """
 
     scoring = "class"
+    # With "objectness": per image of the last call, each detection's label share, p(label) /
+    # (1 - p(background)), in the order of its detections (the predictor reads it after a call).
+    class_shares: list = []
 
     def postprocess_detections(self, class_logits, box_regression, proposals, image_shapes):
         if self.scoring == "class":
@@ -53,20 +56,24 @@ class ScoredRoIHeads(RoIHeads):
         per_image = [len(p) for p in proposals]
         boxes_all = self.box_coder.decode(box_regression, proposals)  # (N, classes, 4)
         probabilities = torch.softmax(class_logits, -1)
-        out_boxes, out_scores, out_labels = [], [], []
+        out_boxes, out_scores, out_labels, out_shares = [], [], [], []
         for boxes, prob, shape in zip(boxes_all.split(per_image), probabilities.split(per_image), image_shapes):
             boxes = box_ops.clip_boxes_to_image(boxes, shape)
             labels = prob[:, 1:].argmax(dim=1) + 1
             scores = 1.0 - prob[:, 0]
-            boxes = boxes[torch.arange(len(boxes), device=boxes.device), labels]  # the label's regression
+            rows = torch.arange(len(boxes), device=boxes.device)
+            shares = prob[rows, labels] / scores.clamp_min(1e-12)
+            boxes = boxes[rows, labels]  # the label's regression
             keep = torch.where(scores > self.score_thresh)[0]
-            boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
+            boxes, scores, labels, shares = boxes[keep], scores[keep], labels[keep], shares[keep]
             keep = box_ops.remove_small_boxes(boxes, min_size=1e-2)
-            boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
+            boxes, scores, labels, shares = boxes[keep], scores[keep], labels[keep], shares[keep]
             keep = box_ops.nms(boxes, scores, self.nms_thresh)[: self.detections_per_img]
             out_boxes.append(boxes[keep])
             out_scores.append(scores[keep])
             out_labels.append(labels[keep])
+            out_shares.append(shares[keep])
+        self.class_shares = out_shares
         return out_boxes, out_scores, out_labels
 
 

@@ -72,10 +72,13 @@ class MaskRCNNDetector:
         labels = out["labels"].cpu().numpy()
         boxes = out["boxes"].cpu().numpy().astype(np.float64)
         masks = (out["masks"][:, 0] > self.mask_threshold).cpu().numpy()
+        shares = self.model.roi_heads.class_shares[0].cpu().numpy() if self.scoring == "objectness" \
+            else np.ones(len(scores))
         detections = []
         for k in np.argsort(-scores, kind="stable"):
             if scores[k] < self.score_threshold or not masks[k].any():
                 continue
             detections.append(Detection(class_name=self._classes[labels[k] - 1], label=int(labels[k]),
-                                        score=float(scores[k]), box_xyxy=boxes[k], mask=masks[k]))
+                                        score=float(scores[k]), box_xyxy=boxes[k], mask=masks[k],
+                                        class_share=float(shares[k])))
         return detections

@@ -43,6 +43,7 @@ class PerceivedObject:
     # (T_top_down_to_tcp (4, 4), width [m], family): relative to ``grasp.T_base_tcp``, so they move
     # with the object wherever the top-down pose is tracked to. Empty when not planned.
     planned: tuple = ()
+    class_share: float = 1.0  # the detection's (detectors.detection.Detection)
 
 
 def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
@@ -64,14 +65,16 @@ def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_ca
 
 def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray, far_m: float | None = None,
              ply_dir: str | Path | None = None, grip_depth_m: float = 0.03, plan_for=None,
-             support_z_m: float | None = None, rng: np.random.Generator | None = None) -> list[PerceivedObject]:
+             support_z_m: float | None = None, rng: np.random.Generator | None = None,
+             relabel=None) -> list[PerceivedObject]:
     """Objects (base frame) from detections (each with ``mask``, ``class_name``, ``score``).
 
     depth_m: (H, W) [m] along the optical axis; K: (3, 3); T_base_cam: (4, 4) from calibration.
     Detections whose cleaned cloud has fewer than MIN_POINTS points are dropped. With
     ``ply_dir`` each object's cloud is written there as PLY. ``plan_for(class_name) -> bool``:
     which objects also get grasps planned on their cloud (``planned``), the other objects' clouds
-    as their scene, the belt at ``support_z_m``, sampled with ``rng``.
+    as their scene, the belt at ``support_z_m``, sampled with ``rng``. ``relabel(object) ->
+    class_name``: the class each object is given before the planning (default: the detector's).
     """
     depth_m = np.asarray(depth_m)
     if depth_m.ndim != 2:
@@ -92,7 +95,12 @@ def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndar
             o3d.io.write_point_cloud(str(Path(ply_dir) / f"object_{k:02d}_{det.class_name}.ply"), cloud)
         grasp = top_down_grasp(pts, grip_depth_m=grip_depth_m)
         out.append(PerceivedObject(det.class_name, float(det.score), pts, pts.mean(axis=0), np.asarray(obb.center),
-                                   np.asarray(obb.extent), grasp, pixels))
+                                   np.asarray(obb.extent), grasp, pixels,
+                                   class_share=float(getattr(det, "class_share", 1.0))))
+    if relabel is not None:
+        import dataclasses
+
+        out = [dataclasses.replace(o, class_name=relabel(o)) for o in out]
     if plan_for is not None:
         out = [_with_planned(o, out, T_base_cam, support_z_m, rng) if plan_for(o.class_name) else o for o in out]
     return out

@@ -29,6 +29,7 @@ import numpy as np
 
 from app.sim.gripper import CLOSED_EMPTY_M, FINGERTIP_BEYOND_TCP_M
 from pipelines.bin_fill import BinFill
+from pipelines.class_check import checked_class, class_heights
 from pipelines.metrics import Attempt
 from pipelines.pick_planner import PickPlanner
 from pipelines.tracks import TrackBook
@@ -76,6 +77,9 @@ class LineController:
         self.changing: set[str] = set()  # bins sent for a change, not yet back
         self.rng = np.random.default_rng(0)  # the grasp planner's sampling (the controller's own)
         self.sorted_classes = {b.class_name for b in cell.bins.values()}  # classes with bins of their own
+        # With `other` bins, a detection that does not fit its class goes there (pipelines/class_check.py).
+        self.heights = class_heights(self.sorted_classes - {OTHER}, scenario.objects.object_models()) \
+            if OTHER in self.sorted_classes else {}
 
     # -- perception ---------------------------------------------------------------------------
     def observe(self) -> float:
@@ -86,7 +90,7 @@ class LineController:
         seen = self.cell.detect()
         whole = [d for d in seen.detections if not touches_edge(d.mask)]  # cut off by the frame: wait for it
         perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m,
-                             plan_for=self._plans_on_cloud,
+                             plan_for=self._plans_on_cloud, relabel=self._checked_class if self.heights else None,
                              support_z_m=float(self.cell.belt.pick_point[2]), rng=self.rng)
         self.log.overlay = list(seen.detections)
         belt = self.cell.belt
@@ -95,6 +99,11 @@ class LineController:
                    and abs(belt.across(o.grasp.T_base_tcp[:3, 3])) <= belt.width_m / 2]
         self.tracks.update(in_zone, seen.travel_m, lambda T: self._in_view(T, seen))
         return seen.travel_m
+
+    def _checked_class(self, obj) -> str:
+        """The class ``obj`` (a perceived object) is sorted as: its label if it fits it, else ``other``."""
+        return checked_class(obj.class_name, obj.class_share, obj.grasp.top_z_m - self.cell.belt_top_z,
+                             self.heights, OTHER)
 
     def _plans_on_cloud(self, class_name: str) -> bool:
         """Whether an object detected as ``class_name`` gets grasps planned on its cloud: the ones
@@ -263,7 +272,7 @@ class StopAndGoController(LineController):
         belt = self.cell.belt
         travel, _ = self.cell.encoder.read()
         self.tracks.forget_passed(travel, ZONE_AHEAD_M, belt.pick_point)
-        candidates = sorted(self.tracks.open_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
+        candidates = sorted(self.tracks.ready_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
         if not candidates:
             self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)
             return
@@ -304,7 +313,7 @@ class StopAndGoController(LineController):
             track.state = "given_up"
         else:
             track.state = "done"
-            self.tracks.close_duplicates(track)
+            self.tracks.doubt_neighbours(track)
             cell.belt_start()  # the zone is clear once the object is up
             self.released_grasp = track.grasp
             self._place(att, mark)

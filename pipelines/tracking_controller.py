@@ -202,7 +202,7 @@ class TrackingController(LineController):
             self._abandon(att, start_wall, phases, release=False)
             return
         track.state = "done"
-        self.tracks.close_duplicates(track)
+        self.tracks.doubt_neighbours(track)
         self.released_grasp = track.grasp
         self._hold_the_line(self.return_s)
         self._carry(att, phases)

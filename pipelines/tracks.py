@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 ASSOCIATION_M = 0.05  # a detection within this of a track (belt frame, floor plan) is that track
-DUPLICATE_M = 0.10  # an open track this close to one just picked was the same object, seen elsewhere
+DUPLICATE_M = 0.10  # an open track this close to one just picked: that object seen elsewhere, or a neighbour
 MAX_UNSEEN = 2  # frames in a row that should have shown a track and did not: the object is gone
 FORGET_BEYOND_M = 0.5  # closed tracks this far past the end of the reachable window are dropped
 
@@ -116,11 +116,18 @@ class TrackBook:
                         track.state = "lost"
         return touched
 
-    def close_duplicates(self, picked: Track) -> None:
-        """Open tracks within DUPLICATE_M of a track just picked were that object: closed."""
+    def doubt_neighbours(self, picked: Track) -> None:
+        """Open tracks within DUPLICATE_M of a track just picked may have been that object, seen
+        elsewhere, or may be a neighbour touching it: each is attempted only once seen again
+        (``retry_after``). The picked object has gone by the next frame, so a track of it is not
+        seen again (it is lost or passes) while a neighbour is."""
         for t in self.open_tracks():
             if t is not picked and np.linalg.norm(t.T_belt_tcp[:2, 3] - picked.T_belt_tcp[:2, 3]) < DUPLICATE_M:
-                t.state = "done"
+                t.retry_after = max(t.retry_after, t.detections + 1)
+
+    def ready_tracks(self) -> list[Track]:
+        """Open tracks that may be attempted now: not waiting to be seen again (``retry_after``)."""
+        return [t for t in self.open_tracks() if t.detections >= t.retry_after]
 
     def open_tracks(self) -> list[Track]:
         return [t for t in self.tracks if t.state == "open"]

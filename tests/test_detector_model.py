@@ -146,6 +146,8 @@ def test_objectness_scoring_gives_one_detection_per_object():
     b, scores, labels = _postprocess(model, probabilities, boxes, "objectness")
     assert labels == [1, 3]  # its most likely class; the shifted proposal is suppressed across classes
     assert scores == pytest.approx([0.9, 0.8]) and b == [boxes[0], boxes[2]]
+    shares = model.roi_heads.class_shares[0].tolist()  # p(label) / p(any object), per detection
+    assert shares == pytest.approx([0.35 / 0.9, 0.7998 / 0.8])
 
 
 def test_scoring_is_checked_and_leaves_the_weights_alone():

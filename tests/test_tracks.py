@@ -57,13 +57,28 @@ def test_a_track_the_camera_should_see_but_does_not_is_lost():
     assert len(book2.open_tracks()) == 1
 
 
-def test_duplicates_of_a_picked_track_close_with_it():
+def test_neighbours_of_a_picked_track_wait_to_be_seen_again():
     book = TrackBook(DIRECTION)
     book.update([seen(1.0, 0.0), seen(1.0, 0.07), seen(1.0, 0.4)], travel_m=0.0)
     assert len(book.tracks) == 3
     book.tracks[0].state = "done"
-    book.close_duplicates(book.tracks[0])
-    assert [t.state for t in book.tracks] == ["done", "done", "open"]
+    book.doubt_neighbours(book.tracks[0])
+    assert [t.state for t in book.tracks] == ["done", "open", "open"]
+    assert book.ready_tracks() == [book.tracks[2]]  # the near one waits for a new sighting
+    # The next frame: the picked object is gone; the neighbour is seen again, moved with the belt.
+    book.update([seen(1.0, 0.17), seen(1.0, 0.5)], travel_m=0.1)
+    assert book.ready_tracks() == [book.tracks[1], book.tracks[2]]
+
+
+def test_a_track_of_the_picked_object_seen_elsewhere_is_lost_not_attempted():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0), seen(1.0, 0.08)], travel_m=0.0)  # one object, two tracks
+    book.tracks[0].state = "done"
+    book.doubt_neighbours(book.tracks[0])
+    for k in range(MAX_UNSEEN):  # gone with the pick: never seen again
+        assert book.ready_tracks() == []
+        book.update([], travel_m=0.01 * (k + 1), in_view=lambda T: True)
+    assert book.tracks[1].state == "lost"
 
 
 def test_tracks_past_the_window_are_closed():

@@ -49,7 +49,9 @@ class ObjectModel:
     None when it has a texture) and own_look (the file brings its own colour or texture: no colour
     is drawn), sha256 (the file's content), footprint_centre_m (2,) [m]: the centre of the
     horizontal extent relative to the point the body is placed at (a mesh: its centre of mass; a
-    URDF: its base frame), for laying objects side by side (app.sim.objects.footprint_across_m).
+    URDF: its base frame), for laying objects side by side (app.sim.objects.footprint_across_m);
+    rest_height_m [m]: its height once at rest on a floor, dropped in its file's orientation (a
+    URDF, measured by settling it; a mesh: its extent in z).
     """
 
     name: str
@@ -66,6 +68,7 @@ class ObjectModel:
     own_look: bool = False
     sha256: str = ""
     footprint_centre_m: tuple[float, float] = (0.0, 0.0)
+    rest_height_m: float | None = None  # at scale 1: how tall it stands once at rest from its file's orientation
 
 
 def resolve_model_path(text: str, base_dir: str | Path | None = None) -> Path:
@@ -111,8 +114,10 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
     common = dict(name=name or path.stem, class_name=class_name, path=str(path), scale=tuple(scale),
                   mass_kg=tuple(mass_kg), friction=float(friction), sha256=hashlib.sha256(content).hexdigest())
     if suffix == ".urdf":
-        extent, centre_xy, own_look = _measure_urdf(path, lambda why: refuse("path", text, why))
-        model = ObjectModel(kind="urdf", extent_m=extent, own_look=own_look, footprint_centre_m=centre_xy, **common)
+        extent, centre_xy, own_look, rest = _measure_urdf(path, float(np.mean(mass_kg)), float(friction),
+                                                          lambda why: refuse("path", text, why))
+        model = ObjectModel(kind="urdf", extent_m=extent, own_look=own_look, footprint_centre_m=centre_xy,
+                            rest_height_m=rest, **common)
     else:
         try:
             mesh = read_mesh(path)
@@ -130,7 +135,7 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
         model = ObjectModel(kind="mesh", extent_m=extent, centre_m=tuple(float(v) for v in centroid),
                             concave=concave, rgb=None if look.textured else look.rgb, own_look=look.own,
                             footprint_centre_m=(float(box_centre[0]), float(box_centre[1])),
-                            **common)  # a texture is drawn untinted (white)
+                            rest_height_m=extent[2], **common)  # a texture is drawn untinted (white)
     narrowest = min(model.extent_m[0], model.extent_m[1])
     limit = max_object_width_m()
     if narrowest * model.scale[1] > limit:
@@ -142,10 +147,13 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
     return model
 
 
-def _measure_urdf(path: Path, refuse) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+def _measure_urdf(path: Path, mass_kg: float, friction: float,
+                  refuse) -> tuple[tuple[float, float, float], tuple[float, float], bool, float]:
     """(collision extent at scale 1 [m], the centre of its horizontal extent relative to the base
-    frame (2,) [m], whether its visuals carry materials) of a one-link URDF, loaded once at the
-    origin in a throwaway physics server."""
+    frame (2,) [m], whether its visuals carry materials, its height at rest [m]) of a one-link
+    URDF, loaded once at the origin in a throwaway physics server, then dropped on a floor with
+    ``mass_kg`` and ``friction`` as the cell gives them (a file's duck lies on its side and
+    stands up)."""
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
@@ -164,11 +172,28 @@ def _measure_urdf(path: Path, refuse) -> tuple[tuple[float, float, float], tuple
         except Exception as exc:  # PyBullet raises its own error type for a file it cannot load
             refuse(f"a URDF PyBullet can load ({str(exc).strip() or type(exc).__name__})")
         lo, hi = (np.array(v) for v in sim.p.getAABB(body, -1, physicsClientId=sim.id))
-    extent = tuple(float(v) for v in np.maximum(hi - lo, 0.0))
-    if min(extent) <= 1e-4:
-        refuse(f"a solid object (its collision shape has no volume: {' x '.join(f'{v:.3g}' for v in extent)} m)")
+        extent = tuple(float(v) for v in np.maximum(hi - lo, 0.0))
+        if min(extent) <= 1e-4:
+            refuse(f"a solid object (its collision shape has no volume: {' x '.join(f'{v:.3g}' for v in extent)} m)")
+        rest = _rest_height(sim, body, mass_kg, friction)
     centre = (lo + hi) / 2
-    return extent, (float(centre[0]), float(centre[1])), own_look
+    return extent, (float(centre[0]), float(centre[1])), own_look, rest
+
+
+def _rest_height(sim: BulletClient, body: int, mass_kg: float, friction: float) -> float:
+    """The height [m] of ``body`` once it has come to rest on a floor, dropped from REST_DROP_M."""
+    p = sim.p
+    floor = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=sim.id), physicsClientId=sim.id)
+    p.changeDynamics(floor, -1, lateralFriction=0.8, physicsClientId=sim.id)
+    finish_body(sim, body, mass_kg, friction, REST_DROP_M, box_inertia=True)
+    for _ in range(REST_SETTLE_STEPS):
+        p.stepSimulation(physicsClientId=sim.id)
+    lo, hi = p.getAABB(body, -1, physicsClientId=sim.id)
+    return float(hi[2] - lo[2])
+
+
+REST_DROP_M = 0.005  # the rest height's drop onto the floor
+REST_SETTLE_STEPS = 480  # 2 s at the client's 240 Hz
 
 
 def model_cache_dir() -> Path:
