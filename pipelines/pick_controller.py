@@ -28,6 +28,7 @@ import time
 import numpy as np
 
 from app.sim.gripper import CLOSED_EMPTY_M, FINGERTIP_BEYOND_TCP_M
+from app.sim.objects import PRIMITIVES
 from pipelines.bin_fill import BinFill
 from pipelines.class_check import checked_class, class_heights
 from pipelines.metrics import Attempt
@@ -106,10 +107,11 @@ class LineController:
                              self.heights, OTHER)
 
     def _plans_on_cloud(self, class_name: str) -> bool:
-        """Whether an object detected as ``class_name`` gets grasps planned on its cloud: the ones
-        the cell sorts into the ``other`` bins (objects it knows no shape for, whatever their
-        label). A class with bins of its own keeps the top-down grasp its episodes were built on."""
-        return class_name == OTHER or class_name not in self.sorted_classes
+        """Whether an object detected as ``class_name`` gets grasps planned on its cloud: all but
+        the primitives the cell has bins for (a box, an upright cylinder, a sphere: the top-down
+        grasp across the top face fits them). Objects for the ``other`` bins, and meshes such as
+        the duck, whose top-down grasp holds only their top (the fingers reach 42 mm below it)."""
+        return not (class_name in PRIMITIVES and class_name in self.sorted_classes)
 
     def _in_view(self, T_base_tcp: np.ndarray, seen, margin_px: int = IN_VIEW_MARGIN_PX) -> bool:
         """Whether a grasp point lies in the pick zone and inside the frame (by the calibration and
