@@ -29,7 +29,9 @@ import numpy as np
 
 from app.sim.gripper import CLOSED_EMPTY_M, FINGERTIP_BEYOND_TCP_M
 from app.sim.objects import PRIMITIVES
+from app.sim.online_trajectory import axis_limits
 from pipelines.bin_fill import BinFill
+from pipelines.carry_motion import CarryMotion
 from pipelines.class_check import checked_class, class_heights
 from pipelines.metrics import Attempt
 from pipelines.pick_planner import PickPlanner
@@ -71,6 +73,9 @@ class LineController:
         self.cell = cell
         self.log = log
         self.planner = PickPlanner(cell, scenario.grasp)
+        c = cell.arm.config
+        self.limits = axis_limits(cell.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
+        self.motion = CarryMotion(cell, self.limits)  # jerk-limited carries (pipelines/carry_motion.py)
         self.tracks = TrackBook(cell.belt.direction)
         self.placed_in: dict[str, int] = {}  # the controller's count of releases per bin (all changes)
         self.fills = {name: BinFill(b.centre_xy, b.inner_size, b.floor_z, b.rim_z, scenario.bins.capacity)
@@ -362,7 +367,11 @@ class StopAndGoController(LineController):
         return True, ""
 
     def planned_carry(self, q_drop):
-        return self.planner.carry_path(self.cell.arm.target, q_drop)
+        """The carry from the lift at rest: jerk-limited (pipelines/carry_motion.py), else the
+        quintic carry path."""
+        q = self.cell.arm.target
+        path = self.motion.carry(q, np.zeros_like(q), q_drop)
+        return path if path is not None else self.planner.carry_path(q, q_drop)
 
     def _place(self, att: Attempt, mark) -> None:
         cell = self.cell
@@ -371,7 +380,7 @@ class StopAndGoController(LineController):
         t = cell.time_s
         drop, att.target_bin = self.drop_point(att.class_name, self.released_grasp)
         q_drop, reason = self.planner.carry_goal(drop)
-        move = arm.follow(self.planner.carry_path(arm.target, q_drop), settle=False) if q_drop is not None else None
+        move = arm.follow(self.planned_carry(q_drop), settle=False) if q_drop is not None else None
         self._come_to_rest()
         t = mark("carry", t)
         self.log.phase = "release"

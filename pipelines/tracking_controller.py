@@ -25,11 +25,10 @@ import time
 import numpy as np
 
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
-from app.sim.online_trajectory import MotionPlanningError, axis_limits, state_to_state
-from app.sim.trajectory import JointPath
+from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
+from pipelines.carry_motion import CARRY_DIP_M
 from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
-from pipelines.pick_planner import CARRY_BELT_MARGIN_M
 
 RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (first guess)
 LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
@@ -39,11 +38,7 @@ CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
 LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
 INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept (the planner refines it; the mean learns it)
-CARRY_DIP_M = 0.02  # a carry may lower the TCP this much below the lift while over the belt
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
-# The carry passes the belt's edge at this share of the mean speed the rest of it needs: a
-# faster pass lowers the object more before it is clear.
-CLEAR_SPEED_SHARE = 1.5
 
 
 class TrackingController(LineController):
@@ -54,8 +49,6 @@ class TrackingController(LineController):
 
     def __init__(self, scenario, cell, log):
         super().__init__(scenario, cell, log)
-        c = cell.arm.config
-        self.limits = axis_limits(cell.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
         self.sync = BeltSync(cell.chain, cell.arm.solver, cell.belt.direction, cell.time_step_s, self.limits)
         self.arm_in_view = False
         self.at_home = True
@@ -125,11 +118,11 @@ class TrackingController(LineController):
             along_now = belt.along(self.sync.pose_at(T_belt, clock, now)[:3, 3])
             earliest = now if along_now >= -ZONE_BEHIND_M else now + (-ZONE_BEHIND_M - along_now) / max(speed, 1e-6)
             plan = self.sync.intercept(q0, qd0, now, T_belt, clock, self._approach_height(track.grasp, Tg), q_above,
-                                       earliest, via=lambda q1, q0=q0: self._beside_belt(q0, q1))
+                                       earliest, via=lambda q1, q0=q0: self.motion.beside_belt(q0, q1))
             if plan is None:
                 continue
             path, t_arrive, q1 = plan
-            if not self._stays_high(path, cell.chain.forward(q1)[2, 3] - CARRY_DIP_M):
+            if not self.motion.stays_high(path, cell.chain.forward(q1)[2, 3] - CARRY_DIP_M):
                 continue
             end = self.sync.pose_at(T_belt, clock, t_arrive + follow_s)
             if belt.along(end[:3, 3]) > ZONE_AHEAD_M - LEAVE_MARGIN_M:
@@ -254,12 +247,8 @@ class TrackingController(LineController):
             att.result, att.reason = "lost", f"carry: {reason}"
             cell.gripper_open()
             return
-        q, qd = self._state()
-        try:
-            path = self._carry_path(q, qd, q_drop)
-        except MotionPlanningError:
-            path = None
-        if path is None:  # stop, then the stop-and-go cycle's carry (axis 1 first, then down)
+        path = self.motion.carry(*self._state(), q_drop)
+        if path is None:  # stop, then the quintic carry path (axis 1 first, then down)
             self._stop()
             path = self.planner.carry_path(cell.arm.target, q_drop)
         cell.arm.follow(path, settle=False)
@@ -273,11 +262,7 @@ class TrackingController(LineController):
         self.arm_in_view = False
 
     def planned_carry(self, q_drop):
-        q, qd = self._state()
-        try:
-            return self._carry_path(q, qd, q_drop)
-        except MotionPlanningError:
-            return None
+        return self.motion.carry(*self._state(), q_drop)
 
     def _stop(self) -> None:
         """Bring the moving arm to rest, about where a full stop ends."""
@@ -301,61 +286,8 @@ class TrackingController(LineController):
         result = cell.arm.solver.solve(T, cell.arm.target)
         return result.q if result.success else None
 
-    def _beside_belt(self, q_from, q_to):
-        """A waypoint for moves onto the belt from off it: ``q_to`` with axis 1 turned back towards
-        ``q_from`` until the TCP is CARRY_BELT_MARGIN_M off the belt, at ``q_to``'s height, passed
-        at the speed the rest needs; None when ``q_from`` already has the TCP over the belt."""
-        q_clear = self._off_belt(q_to, q_from[0] - q_to[0])
-        if q_clear is None or self.cell.belt.over(self.cell.chain.forward(q_from)[:3, 3], CARRY_BELT_MARGIN_M):
-            return None
-        try:
-            rest = state_to_state(q_clear, np.zeros_like(q_to), q_to, np.zeros_like(q_to), self.limits,
-                                  self.cell.time_step_s)
-        except MotionPlanningError:
-            return None
-        return q_clear, self._pass_speed(q_clear, q_to, rest.duration_s)
-
-    def _off_belt(self, q, turn: float):
-        """``q`` with axis 1 turned by the smallest part of ``turn`` that takes the TCP off the belt."""
-        for s in np.linspace(0.0, 1.0, 97):
-            trial = np.array(q, dtype=float)
-            trial[0] += s * turn
-            if not self.cell.belt.over(self.cell.chain.forward(trial)[:3, 3], CARRY_BELT_MARGIN_M):
-                return trial
-        return None
-
-    def _pass_speed(self, q_a, q_b, duration_s: float) -> np.ndarray:
-        return np.clip(CLEAR_SPEED_SHARE * (q_b - q_a) / max(duration_s, self.cell.time_step_s),
-                       -0.9 * self.limits[0], 0.9 * self.limits[0])
-
-    def _carry_path(self, q, qd, q_drop):
-        """From the moving lift (q, qd) to rest at ``q_drop`` in two Ruckig moves: axis 1 turns the
-        held object off the belt at its lifted height (to ``q_clear``, arriving at the speed the
-        rest of the carry needs), then every axis goes on to the drop. None when a move would
-        lower the object over the belt by more than CARRY_DIP_M."""
-        chain, dt = self.cell.chain, self.cell.time_step_s
-        q_clear = self._off_belt(q, q_drop[0] - q[0])
-        if q_clear is None:
-            return None
-        rest = state_to_state(q_clear, np.zeros_like(q), q_drop, np.zeros_like(q), self.limits, dt)
-        qd_clear = self._pass_speed(q_clear, q_drop, rest.duration_s)
-        first = state_to_state(q, qd, q_clear, qd_clear, self.limits, dt)
-        second = state_to_state(q_clear, qd_clear, q_drop, np.zeros_like(q), self.limits, dt)
-        min_z = chain.forward(q)[2, 3] - CARRY_DIP_M
-        if not (self._stays_high(first, min_z) and self._stays_high(second, min_z)):
-            return None
-        return JointPath(np.vstack([first.positions, second.positions]),
-                         np.vstack([first.velocities, second.velocities]), dt)
-
     @staticmethod
     def _jaw_opening(grasp) -> float:
         """Each finger's opening [m] that clears an object: half its larger side, plus margin."""
         return 0.5 * max(grasp.width_m, grasp.length_m) + JAW_CLEARANCE_M
 
-    def _stays_high(self, path, min_z_m: float) -> bool:
-        """Whether the TCP stays above ``min_z_m`` wherever the path takes it over the belt."""
-        for q in path.positions[::4]:
-            p = self.cell.chain.forward(q)[:3, 3]
-            if self.cell.belt.over(p, CARRY_BELT_MARGIN_M) and p[2] < min_z_m:
-                return False
-        return True

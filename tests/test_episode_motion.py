@@ -79,3 +79,33 @@ def _lifted(T):
     T = T.copy()
     T[2, 3] += 0.15
     return T
+
+
+@pytest.mark.parametrize("bin_index", [0, 1])
+def test_the_jerk_limited_carry_stays_within_speed_and_acceleration_and_keeps_the_object_lifted(cell, bin_index):
+    from app.sim.online_trajectory import axis_limits
+    from pipelines.carry_motion import CARRY_DIP_M, CarryMotion
+
+    planner, world = cell
+    grasp = box_grasp(world, 0.2)
+    T, _, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
+    lifted = world.arm.solver.solve(T_lift := _lifted(T), q_above)
+    world.arm.reset(lifted.q)
+    q_drop, reason = planner.carry_goal(list(world.bins.values())[bin_index].drop_point)
+    assert q_drop is not None, reason
+    c = world.arm.config
+    limits = axis_limits(world.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
+    path = CarryMotion(planner.cell, limits).carry(lifted.q, np.zeros_like(lifted.q), q_drop)
+    assert path is not None
+    np.testing.assert_allclose(path.positions[-1], q_drop, atol=1e-6)
+    assert np.all(np.abs(path.velocities) <= limits[0] * (1 + 1e-6))
+    dt = world.config.time_step_s
+    acceleration = np.diff(path.velocities, axis=0) / dt
+    assert np.all(np.abs(acceleration) <= limits[1] * 1.01)  # within the acceleration limits, to sampling
+    for q in path.positions[::4]:
+        p = world.chain.forward(q)[:3, 3]
+        if world.conveyor.over(p, CARRY_BELT_MARGIN_M):
+            assert p[2] >= T_lift[2, 3] - CARRY_DIP_M - 1e-9
+    # The quintic carry path reaches the same drop with a speed bound alone: its accelerations are larger.
+    quintic = planner.carry_path(lifted.q, q_drop)
+    assert np.max(np.abs(np.diff(quintic.velocities, axis=0) / dt)) > np.max(np.abs(acceleration))

@@ -1,0 +1,87 @@
+"""Jerk-limited joint motions between the belt and the bins, shared by both belt modes.
+
+A carry from the lift to a bin is two Ruckig moves (app.sim.online_trajectory): axis 1 alone
+turns the held object off the belt at its lifted height, to ``q_clear`` (CARRY_BELT_MARGIN_M
+beyond the belt's edge), arriving at the speed the rest of the carry needs; then every axis goes
+on to rest at the drop. Both moves stay within the axes' speed, acceleration and jerk limits, so
+the held object is not shaken out of the fingers (the quintic time scaling of
+PickPlanner.carry_path bounds speed alone; its fallback role is kept).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.sim.online_trajectory import MotionPlanningError, state_to_state
+from app.sim.trajectory import JointPath
+from pipelines.pick_planner import CARRY_BELT_MARGIN_M
+
+CARRY_DIP_M = 0.02  # a carry may lower the TCP this much below the lift while over the belt
+# The carry passes the belt's edge at this share of the mean speed the rest of it needs: a
+# faster pass lowers the object more before it is clear.
+CLEAR_SPEED_SHARE = 1.5
+HIGH_CHECK_STRIDE = 4  # a path's TCP height over the belt checked every this many samples
+
+
+class CarryMotion:
+    """Motions of ``cell``'s arm within ``limits`` (app.sim.online_trajectory.axis_limits)."""
+
+    def __init__(self, cell, limits):
+        self.cell = cell
+        self.limits = limits
+
+    def carry(self, q, qd, q_drop) -> JointPath | None:
+        """From (q, qd) (the lift, moving or at rest) to rest at ``q_drop`` (module docstring).
+        None when a move would lower the object over the belt by more than CARRY_DIP_M, or
+        when no such pair of moves exists."""
+        chain, dt = self.cell.chain, self.cell.time_step_s
+        q_clear = self.off_belt(q, q_drop[0] - q[0])
+        if q_clear is None:
+            return None
+        try:
+            rest = state_to_state(q_clear, np.zeros_like(q), q_drop, np.zeros_like(q), self.limits, dt)
+            qd_clear = self.pass_speed(q_clear, q_drop, rest.duration_s)
+            first = state_to_state(q, qd, q_clear, qd_clear, self.limits, dt)
+            second = state_to_state(q_clear, qd_clear, q_drop, np.zeros_like(q), self.limits, dt)
+        except MotionPlanningError:
+            return None
+        min_z = chain.forward(q)[2, 3] - CARRY_DIP_M
+        if not (self.stays_high(first, min_z) and self.stays_high(second, min_z)):
+            return None
+        return JointPath(np.vstack([first.positions, second.positions]),
+                         np.vstack([first.velocities, second.velocities]), dt)
+
+    def beside_belt(self, q_from, q_to):
+        """A waypoint for moves onto the belt from off it: ``q_to`` with axis 1 turned back towards
+        ``q_from`` until the TCP is CARRY_BELT_MARGIN_M off the belt, at ``q_to``'s height, passed
+        at the speed the rest needs; None when ``q_from`` already has the TCP over the belt."""
+        q_clear = self.off_belt(q_to, q_from[0] - q_to[0])
+        if q_clear is None or self.cell.belt.over(self.cell.chain.forward(q_from)[:3, 3], CARRY_BELT_MARGIN_M):
+            return None
+        try:
+            rest = state_to_state(q_clear, np.zeros_like(q_to), q_to, np.zeros_like(q_to), self.limits,
+                                  self.cell.time_step_s)
+        except MotionPlanningError:
+            return None
+        return q_clear, self.pass_speed(q_clear, q_to, rest.duration_s)
+
+    def off_belt(self, q, turn: float):
+        """``q`` with axis 1 turned by the smallest part of ``turn`` that takes the TCP off the belt."""
+        for s in np.linspace(0.0, 1.0, 97):
+            trial = np.array(q, dtype=float)
+            trial[0] += s * turn
+            if not self.cell.belt.over(self.cell.chain.forward(trial)[:3, 3], CARRY_BELT_MARGIN_M):
+                return trial
+        return None
+
+    def pass_speed(self, q_a, q_b, duration_s: float) -> np.ndarray:
+        return np.clip(CLEAR_SPEED_SHARE * (q_b - q_a) / max(duration_s, self.cell.time_step_s),
+                       -0.9 * self.limits[0], 0.9 * self.limits[0])
+
+    def stays_high(self, path, min_z_m: float) -> bool:
+        """Whether the TCP stays above ``min_z_m`` wherever the path takes it over the belt."""
+        for q in path.positions[::HIGH_CHECK_STRIDE]:
+            p = self.cell.chain.forward(q)[:3, 3]
+            if self.cell.belt.over(p, CARRY_BELT_MARGIN_M) and p[2] < min_z_m:
+                return False
+        return True
