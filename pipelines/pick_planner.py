@@ -51,10 +51,12 @@ class PickPlanner:
         ``T_seen`` (where the object is now): the first of its ``planned`` grasps (each
         (T_top_down_to_tcp, width, family), pipelines/perception.py) the arm reaches, else the
         top-down grasp's best jaw direction (:meth:`plan_grasp`)."""
-        for T_rel, width, _family in planned:
+        for T_rel, width, family in planned:
             Tg, Ta, q = self._plan_tilted(self.planned_pose(np.asarray(T_seen) @ T_rel), grasp, width, rec)
             if Tg is not None:
+                rec.grasp_family = family
                 return Tg, Ta, q
+        rec.grasp_family = ""
         return self.plan_grasp(self.grasp_pose_from(T_seen, grasp), grasp, rec)
 
     def planned_pose(self, T_base_tcp: np.ndarray) -> np.ndarray:

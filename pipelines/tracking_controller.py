@@ -2,7 +2,8 @@
 
 Each cycle, from wherever the arm is (at a bin after a release, or waiting at home):
 
-1. **Observe** when the arm is out of the camera's view: a frame into the tracks.
+1. **Observe** when the arm is out of the camera's view: a frame into the tracks (after each
+   pick, and every FRAME_TRAVEL_M of belt travel while nothing else changes the view).
 2. **Choose** the open track that leaves the reachable window first among those the arm can
    still catch there: its grasp is planned at the predicted intercept (the jaw directions and
    the home branch of pipelines/pick_planner.py).
@@ -32,7 +33,8 @@ from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineControlle
 
 RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (first guess)
 LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
-IDLE_STEPS = 48  # with nothing to pick, a frame every this many physics steps (0.2 s)
+IDLE_STEPS = 48  # with nothing to pick, the controller looks again after this many physics steps (0.2 s)
+FRAME_TRAVEL_M = 0.1  # nothing picked since the last frame: the next one after this much belt travel [m]
 DWELL_S = 0.3  # the longest the TCP follows the object at grasp height while the fingers close
 CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
@@ -54,12 +56,15 @@ class TrackingController(LineController):
         self.at_home = True
         self.intercept_s = INTERCEPT_GUESS_S  # running means of this cell's own motions [s]
         self.return_s = RETURN_S
+        self.view_changed = True  # the arm has been in the camera's view since the last frame
+        self.frame_travel_m = -np.inf  # the encoder reading of the last frame
 
     # -- the loop -----------------------------------------------------------------------------
     def act(self) -> None:
         cell = self.cell
-        if not self.arm_in_view:
-            self.observe()
+        if not self.arm_in_view and (self.view_changed
+                                     or cell.encoder.read()[0] - self.frame_travel_m >= FRAME_TRAVEL_M):
+            self.frame_travel_m, self.view_changed = self.observe(), False
         self.tracks.forget_passed(cell.encoder.read()[0], ZONE_AHEAD_M, cell.belt.pick_point)
         self._hold_the_line(self.intercept_s)
         plan = self._choose()
@@ -152,13 +157,12 @@ class TrackingController(LineController):
         start_wall = time.perf_counter()
         phases: dict[str, float] = {}
         track.attempts += 1
-        att.grasp_width_m = float(track.grasp.width_m)
         h = self._approach_height(track.grasp, self.sync.pose_at(T_belt, clock, t_arrive))
         t = cell.time_s
         self.log.phase = "intercept"
         cell.gripper_preset(min(cell.gripper_travel_m, self._jaw_opening(track.grasp)))
         cell.arm.follow(approach, settle=False)
-        self.at_home, self.arm_in_view = False, True
+        self.at_home, self.arm_in_view, self.view_changed = False, True, True
         phases["intercept"], t = cell.time_s - t, cell.time_s
         descend = self.sync.follow(T_belt, clock, cell.time_s, self._profile(h, 0.0, self._descend_s()),
                                    cell.arm.target)
