@@ -76,6 +76,12 @@ FINGER_DEPTH_M = GRIPPER.finger_size[2]
 FINGERTIP_BEYOND_TCP_M = GRIPPER.palm_size[2] + GRIPPER.finger_size[2] - GRIPPER.tcp_depth
 PALM_SIZE_M = GRIPPER.palm_size
 PAD_MARGIN_M = 0.003  # the pads' boxes grown by this along x for collisions (their edges)
+# The arm's wrist (the IRB 4600's link-5 capsule, radius 92 mm, about the tool axis) reaches to
+# WRIST_REACH_M behind the TCP, between the fingers: the object and the scene keep out of it too
+# (deeper, the wrist pushes the object down; measured from the link's AABB at the pick zone).
+WRIST_REACH_M = 0.012
+WRIST_RADIUS_M = 0.092
+WRIST_LENGTH_M = 0.3
 CONTACT_GAP_M = 0.002  # a point this far past a contact, between the open pads, is in the way
 
 CONTACT_BAND_M = 0.004  # points this close to a contact's extreme give its mean normal
@@ -216,7 +222,7 @@ def _gripper_boxes(open_w, width):
     """Per candidate, the boxes (lo, hi) in the TCP frame, each (C, 3), that the object and the scene
     must keep out of: each finger pad (grown by PAD_MARGIN_M along x) with the gap it closes
     beyond the contact (from CONTACT_GAP_M past it), and the palm, which also covers what the
-    fingers sweep on the way in."""
+    fingers sweep on the way in, and the wrist behind it."""
     C = len(open_w)
     tip, hx = FINGERTIP_BEYOND_TCP_M, FINGER_WIDTH_M / 2 + PAD_MARGIN_M
     inner = np.minimum(width / 2 + CONTACT_GAP_M, open_w / 2)
@@ -224,8 +230,10 @@ def _gripper_boxes(open_w, width):
     x_lo, x_hi, z_lo, z_hi = np.full(C, -hx), np.full(C, hx), np.full(C, tip - FINGER_DEPTH_M), np.full(C, tip)
     right = (np.column_stack([x_lo, inner, z_lo]), np.column_stack([x_hi, outer, z_hi]))
     left = (np.column_stack([x_lo, -outer, z_lo]), np.column_stack([x_hi, -inner, z_hi]))
-    px, py, pz = np.array(PALM_SIZE_M) / 2
-    palm = (np.tile([-px, -py, tip - FINGER_DEPTH_M - 2 * pz], (C, 1)), np.tile([px, py, tip - FINGER_DEPTH_M], (C, 1)))
+    px, py, _ = np.array(PALM_SIZE_M) / 2
+    front = max(tip - FINGER_DEPTH_M, -WRIST_REACH_M - PAD_MARGIN_M)  # the palm's front, or the wrist's (nearer)
+    px, py = max(px, WRIST_RADIUS_M), max(py, WRIST_RADIUS_M)
+    palm = (np.tile([-px, -py, -WRIST_LENGTH_M], (C, 1)), np.tile([px, py, front], (C, 1)))
     return [right, left, palm]
 
 
@@ -386,7 +394,7 @@ def plan_grasps(points_base, normals_base, rng: np.random.Generator, scene_point
         R, line = R[keep], line[keep]
     origin = starts[line] + 0.5 * line_w[line, None] * dirs[line]
     widths = line_w[line]
-    top = top_down_grasp(pts)
+    top = top_down_grasp(pts, grip_depth_m=WRIST_REACH_M)  # the wrist allows no deeper
     R_top = [top.T_base_tcp[:3, :3]]
     w_top = [top.width_m]
     if top.length_m + PREGRASP_MARGIN_M <= max_width_m:

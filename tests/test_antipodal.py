@@ -454,3 +454,18 @@ def test_no_feasible_grasp_comes_with_the_reasons():
                       support_z_m=BELT_Z)
     assert plan.candidate is None and plan.feasible == 0
     assert plan.reason.startswith("no feasible grasp among ") and "collide with the scene" in plan.reason
+
+
+def test_no_grasp_reaches_deeper_than_the_wrist_allows():
+    # A tall box: a grasp low on its sides would push the wrist (which reaches WRIST_REACH_M
+    # behind the TCP, WRIST_RADIUS_M around the tool axis) into its top.
+    rng = np.random.default_rng(21)
+    pts, nrm = _view(*_box(rng, (0.05, 0.06, 0.12)), 0.3, _origin())
+    found = plan_grasps(pts, nrm, np.random.default_rng(0), support_z_m=BELT_Z)
+    assert found
+    limit = antipodal.WRIST_REACH_M + antipodal.PAD_MARGIN_M
+    for c in found:
+        local = (pts - c.T_base_tcp[:3, 3]) @ c.T_base_tcp[:3, :3]  # points in the TCP frame (z: approach)
+        near_axis = np.abs(local[:, :2]).max(axis=1) <= antipodal.WRIST_RADIUS_M
+        behind = near_axis & (local[:, 2] < -limit)
+        assert behind.sum() <= antipodal.OBJECT_COLLISION_POINTS, (c.family, c.tilt_deg)
