@@ -127,6 +127,7 @@ class EpisodeRecorder:
         self.video_wall_s = 0.0
         self.rerun = None
         self.rerun_wall_s = 0.0
+        self.detector_frames = 0  # camera frames the controller had detected
         self.camera_view: CameraView | None = None  # the last frame the controller got
         self.T_base_cam = None  # the calibration perception uses
         self._tick = 0  # recording frames so far (video and Rerun share the clock)
@@ -151,6 +152,7 @@ class EpisodeRecorder:
     def observed(self, frame, detections: list) -> None:
         """A camera frame the controller got, and its detections."""
         line = self.line
+        self.detector_frames += 1
         self.camera_view = CameraView(self.sim_s(line), frame.rgb, frame.depth_m, frame.K, frame.T_base_cam,
                                       self.T_base_cam, line.camera.config.far_m, detections)
         if self.rerun is not None:
@@ -335,6 +337,7 @@ class EpisodeRecorder:
             "calibration": self.calibration_report,
             "render_fps": world.camera.fps,
             "video_frames": self.video.frames if self.video is not None else 0,
+            "detector_frames": self.detector_frames,
             "video_wall_s": self.video_wall_s,
             "rerun_wall_s": self.rerun_wall_s,
             "renderer": world.renderer,

@@ -77,6 +77,11 @@ def test_both_belt_modes_place_every_object(short, tmp_path, mode):
     assert m["belt_mode"] == mode and m["placed_correct"] == 2 and m["missed"] == 0
     if mode == "stop-and-go":
         assert m["belt_stops"] >= 2  # the barrier stopped the belt for each object
+    else:  # a frame after each pick, else one per FRAME_TRAVEL_M of belt travel (at most)
+        from pipelines.tracking_controller import FRAME_TRAVEL_M
+
+        travel = m["sim_s"] * short.belt.speed_mps
+        assert 2 <= m["detector_frames"] <= len(m["attempts"]) + travel / FRAME_TRAVEL_M + 1
     assert all(a["result"] == "released" for a in m["attempts"] if a["body"] >= 0)
 
 
