@@ -6,7 +6,7 @@ The roles, as dm_control separates them:
 
 - the **task** (pipelines/belt_line.py): the belt line (feeder, belt, light barrier, bins) and
   the scorer, the only code that reads ground truth;
-- the **controller** (pipelines/tracking_controller.py or pipelines/pick_controller.py, by
+- the **controller** (pipelines/tracking_controller.py or pipelines/stop_and_go_controller.py, by
   ``belt.mode``; planning in pipelines/pick_planner.py and pipelines/belt_sync.py): the pick
   cycle, from the sensors of pipelines/cell_interface.py only;
 - the **recorder** (pipelines/recorder.py): the metrics JSON after every pick, the video, the
@@ -32,9 +32,9 @@ from pipelines.cell_interface import CellInterface, Encoder
 from pipelines.cell_setup import extrinsic_errors, extrinsics, make_detector
 from pipelines.faults import SpuriousDetections
 from pipelines.metrics import write_json
-from pipelines.pick_controller import StopAndGoController
 from pipelines.recorder import EpisodeRecorder, output_paths
 from pipelines.scenario import Scenario
+from pipelines.stop_and_go_controller import StopAndGoController
 from pipelines.tracking_controller import TrackingController
 
 CONTROLLERS = {"tracking": TrackingController, "stop-and-go": StopAndGoController}
