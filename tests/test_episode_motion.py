@@ -56,14 +56,8 @@ def test_a_long_object_keeps_its_jaws_across_the_narrow_side(cell):
 @pytest.mark.parametrize("bin_index", [0, 1])
 def test_the_carry_keeps_the_object_lifted_over_the_belt(cell, bin_index):
     planner, world = cell
-    grasp = box_grasp(world, 0.2)
-    T, _, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
-    lifted = world.arm.solver.solve(T_lift := _lifted(T), q_above)
-    assert lifted.success
-    world.arm.reset(lifted.q)
+    lifted, T_lift, q_drop = _lifted_over_the_belt(cell, bin_index)
     drop = list(world.bins.values())[bin_index].drop_point
-    q_drop, reason = planner.carry_goal(drop)
-    assert q_drop is not None, reason
     np.testing.assert_allclose(world.chain.forward(q_drop)[:3, 3], drop, atol=1e-6)
     path = planner.carry_path(lifted.q, q_drop)
     np.testing.assert_allclose(path.positions[-1], q_drop, atol=1e-12)
@@ -81,18 +75,26 @@ def _lifted(T):
     return T
 
 
+def _lifted_over_the_belt(cell, bin_index):
+    """(IK result, T_lift, q_drop): a box grasped, the arm put at its lift, the drop over bin ``bin_index``."""
+    planner, world = cell
+    grasp = box_grasp(world, 0.2)
+    T, _, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
+    lifted = world.arm.solver.solve(T_lift := _lifted(T), q_above)
+    assert lifted.success
+    world.arm.reset(lifted.q)
+    q_drop, reason = planner.carry_goal(list(world.bins.values())[bin_index].drop_point)
+    assert q_drop is not None, reason
+    return lifted, T_lift, q_drop
+
+
 @pytest.mark.parametrize("bin_index", [0, 1])
 def test_the_jerk_limited_carry_stays_within_speed_and_acceleration_and_keeps_the_object_lifted(cell, bin_index):
     from app.sim.online_trajectory import axis_limits
     from pipelines.carry_motion import CARRY_DIP_M, CarryMotion
 
     planner, world = cell
-    grasp = box_grasp(world, 0.2)
-    T, _, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
-    lifted = world.arm.solver.solve(T_lift := _lifted(T), q_above)
-    world.arm.reset(lifted.q)
-    q_drop, reason = planner.carry_goal(list(world.bins.values())[bin_index].drop_point)
-    assert q_drop is not None, reason
+    lifted, T_lift, q_drop = _lifted_over_the_belt(cell, bin_index)
     c = world.arm.config
     limits = axis_limits(world.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
     path = CarryMotion(planner.cell, limits).carry(lifted.q, np.zeros_like(lifted.q), q_drop)
