@@ -167,6 +167,10 @@ class BeltLine(World):
         self.check_truth("object_pose")
         return super().object_pose(body)
 
+    def object_position(self, body: int) -> tuple[float, float, float]:
+        self.check_truth("object_position")
+        return super().object_position(body)
+
     # -- the belt -----------------------------------------------------------------------------
     @property
     def belt_speed_mps(self) -> float:
@@ -190,10 +194,11 @@ class BeltLine(World):
         height is NaN when the body is not above the belt's footprint."""
         return self._along_of(self.object_pose(body)[:3, 3])
 
-    def _along_of(self, position: np.ndarray) -> tuple[float, float]:
-        rel = position - self.conveyor.pick_point
-        along = float(rel @ self.conveyor.direction)
-        return along, float(rel[2]) if self.conveyor.over(position) else float("nan")
+    def _along_of(self, position) -> tuple[float, float]:
+        c = self.conveyor
+        pick, d = c.pick_point, c.direction
+        along = (position[0] - pick[0]) * d[0] + (position[1] - pick[1]) * d[1]
+        return float(along), float(position[2] - pick[2]) if c.over(position) else float("nan")
 
     @staticmethod
     def _resting(up: float) -> bool:
@@ -313,7 +318,7 @@ class BeltLine(World):
         for body in sorted(self.objects):
             if body in self._binned:
                 continue
-            position = self.object_pose(body)[:3, 3]  # one pose query per body and step
+            position = self.object_position(body)  # one query per body and step
             if any(b.contains(position) for b in self.bins.values()):
                 self._binned.add(body)  # in a bin: the scorer reads it there; it may sleep once at rest
                 self._settling[body] = 0

@@ -37,6 +37,10 @@ ZONE_BEHIND_M = 0.35  # perceived objects this far upstream of the pick line may
 ZONE_AHEAD_M = 0.6  # ... and this far downstream (where the line's reachable window ends)
 IN_VIEW_MARGIN_PX = 12  # a track this far inside the frame's edges should have been seen
 OTHER = "other"  # the class of objects the detector knows no class for, and of their bin
+# A cloud whose top stands less than this above the belt is the belt itself (a false detection,
+# a shadow): the fingertips stop fingertip_clearance_m (12 mm) above the belt, so nothing flatter
+# could be held anyway.
+FLAT_M = 0.01
 EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of its object: not tracked yet
 REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
 REST_ERROR_RAD = 0.005  # joint errors below this: the arm is at rest over the bin
@@ -94,7 +98,8 @@ class LineController:
         self.log.overlay = list(seen.detections)
         belt = self.cell.belt
         in_zone = [o for o in perceived
-                   if -self.track_from_m <= belt.along(o.grasp.T_base_tcp[:3, 3]) <= ZONE_AHEAD_M
+                   if o.grasp.top_z_m - self.cell.belt_top_z >= FLAT_M
+                   and -self.track_from_m <= belt.along(o.grasp.T_base_tcp[:3, 3]) <= ZONE_AHEAD_M
                    and abs(belt.across(o.grasp.T_base_tcp[:3, 3])) <= belt.width_m / 2]
         self.tracks.update(in_zone, seen.travel_m, lambda T: self._in_view(T, seen))
         return seen.travel_m

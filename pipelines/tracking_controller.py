@@ -35,10 +35,6 @@ RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, 
 LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
 IDLE_STEPS = 48  # with nothing to pick, the controller looks again after this many physics steps (0.2 s)
 FRAME_TRAVEL_M = 0.1  # nothing picked since the last frame: the next one after this much belt travel [m]
-# A track is attempted once seen in this many frames: a detection no later frame repeats (a
-# reflection, a false positive) is not. Objects are seen from TRACK_FROM_M upstream, a frame per
-# FRAME_TRAVEL_M at least, so a real one is seen several times before it is in reach.
-CONFIRM_SIGHTINGS = 2
 DWELL_S = 0.3  # the longest the TCP follows the object at grasp height while the fingers close
 CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
@@ -112,7 +108,7 @@ class TrackingController(LineController):
             if track.attempts > g.retries:
                 track.state = "given_up"
                 continue
-            if track.detections < max(track.retry_after, CONFIRM_SIGHTINGS):
+            if track.detections < track.retry_after:
                 continue
             t_guess = now + INTERCEPT_GUESS_S
             if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > \

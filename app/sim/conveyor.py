@@ -12,6 +12,7 @@ alone: the gripper, not the belt, moves them.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -65,20 +66,20 @@ class Conveyor:
         """A point (3,) [m] on the belt: ``along_m`` downstream of its centre, ``across_m`` to its left."""
         return self.centre + along_m * self.direction + across_m * self.lateral + np.array([0.0, 0.0, above_m])
 
-    @property
+    @functools.cached_property
     def spawn_point(self) -> np.ndarray:
-        return self.point(-self.config.length_m / 2 + self.config.spawn_offset_m)
+        return _frozen(self.point(-self.config.length_m / 2 + self.config.spawn_offset_m))
 
-    @property
+    @functools.cached_property
     def pick_point(self) -> np.ndarray:
-        return self.point(self.config.pick_offset_m)
+        return _frozen(self.point(self.config.pick_offset_m))
 
     def over(self, point, margin_m: float = 0.0) -> bool:
         """Whether ``point`` (3,) [m] lies above the belt's footprint grown by ``margin_m`` on every side."""
-        rel = np.asarray(point, dtype=float) - self.pick_point
-        c = self.config
-        return (abs(float(rel @ self.lateral)) <= c.width_m / 2 + margin_m
-                and abs(float(rel @ self.direction) + c.pick_offset_m) <= c.length_m / 2 + margin_m)
+        x, y = float(point[0]) - self.centre[0], float(point[1]) - self.centre[1]
+        d, lat, c = self.direction, self.lateral, self.config
+        return (abs(x * lat[0] + y * lat[1]) <= c.width_m / 2 + margin_m
+                and abs(x * d[0] + y * d[1]) <= c.length_m / 2 + margin_m)
 
     def carried_bodies(self) -> list[int]:
         """Bodies touching the belt's top, in id order (deterministic)."""
@@ -98,3 +99,9 @@ class Conveyor:
             p.resetBaseVelocity(body, linear.tolist(), [w[0], w[1], 0.0], physicsClientId=self.sim.id)
             moved.append(body)
         return moved
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only: a point the belt hands out cannot be changed in place by a caller."""
+    a.flags.writeable = False
+    return a

@@ -211,6 +211,10 @@ class World:
         """T_base_object (4, 4) of an object's base frame."""
         return self.sim.link_pose(body, -1)
 
+    def object_position(self, body: int) -> tuple[float, float, float]:
+        """The origin (x, y, z) [m] of an object's base frame (cheaper than the whole pose)."""
+        return self.sim.p.getBasePositionAndOrientation(body, physicsClientId=self.sim.id)[0]
+
     def set_arm_collisions(self, enabled: bool) -> None:
         """Let the arm's links (link1 on) collide with the static scenery, or pass through it
         (kinematic experiments such as Table-3 that must not be blocked by the floor)."""
