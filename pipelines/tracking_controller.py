@@ -197,6 +197,9 @@ class TrackingController(LineController):
             track.state = "given_up" if track.attempts > g.retries else "open"
             track.retry_after = track.detections + 1  # not where it was seen: wait for a new sighting
             self._abandon(att, start_wall, phases, release=False)
+            if track.state == "open":  # out of the camera's view at once, so the next frame can show it
+                self._move_rest(cell.home_q)
+                self.at_home, self.arm_in_view = True, False
             return
         track.state = "done"
         self.tracks.doubt_neighbours(track)
