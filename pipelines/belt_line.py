@@ -20,12 +20,16 @@ from app.sim.resting import base_speeds, fuse_static
 from app.sim.world import World
 from pipelines import interrupts
 from pipelines.metrics import PickRecord
+from pipelines.scenario_tables import FEEDS
 
 MISS_ALONG_M = 0.6  # past the pick line by this much [m] along the belt: out of reach, missed
 ON_BELT_M = 0.12  # an object's base within this height above the belt top is "on the belt"
 BELOW_BELT_M = 0.05  # ... and at most this far below it (resting on the belt, not fallen off)
 SAME_OBJECT_M = 0.1  # a grasp aimed within this of a body's centre (floor plan) was aimed at that body
 FLOOR_BAND_M = 0.1  # an object whose centre is this low, outside every bin, lies on the floor
+# "supply" feed: a due slot enters once the belt has moved this far since the last one entered
+# (room at the belt's entry for the widest group; slots that waited arrive closer than spacing_m).
+SUPPLY_GAP_M = 0.3
 BARRIER_BEAM_M = 0.06  # the light barrier is blocked while an object's centre is this far past the pick line
 # Objects at rest in a bin are fused to it (BeltLine.fuse): with 30 in two bins a physics step of
 # the moving arm costs 1.7 ms while they are dynamic, 0.18 ms fused. Checked every
@@ -92,7 +96,11 @@ class GuardedObjects(dict):
 
 class BeltLine(World):
     """The cell plus what a conveyor line adds: a feeder that places the next feed slot's objects
-    (one, or a group side by side) every ``spacing_m`` of belt travel (the planned events of
+    (one, or a group side by side) every ``spacing_m`` of belt travel (``feed="travel"``: a
+    stopped belt holds the feed back) or, with ``feed="supply"``, as an upstream line supplies
+    them, a slot every ``spacing_m`` over the belt's speed in time, queued while the belt
+    stands and let in SUPPLY_GAP_M apart when it runs (``feed_late_s``: how late each slot
+    entered) (the planned events of
     app.sim.objects.plan_spawns, whose ``slot`` and ``along_m`` say when and where; built-in
     classes and the cell's models alike, each with its drawn model, scale or size, and mass), a
     light barrier at the pick line (in "stop-and-go" mode the belt drive's interlock stops the
@@ -100,10 +108,16 @@ class BeltLine(World):
     anything else steps the world, and an observer called after every physics step (the video)."""
 
     def __init__(self, config, rng: np.random.Generator, events, spacing_m: float, mode: str,
-                 on_step=None, guard: bool = False):
+                 on_step=None, guard: bool = False, feed: str = "travel"):
+        if feed not in FEEDS:
+            raise ValueError(f"feed: got {feed!r}; expected one of {', '.join(FEEDS)}")
         self._feed = list(events)
         self._fed = 0
         self.spacing_m = spacing_m
+        self.feed = feed
+        self._supply_t0: float | None = None  # "supply": when the belt first ran (slot 0 due)
+        self._entry_travel_m = -np.inf  # the belt's travel at the last slot's entry
+        self.feed_late_s: dict[int, float] = {}  # slot -> how long after it was due it entered [s]
         self.mode = mode
         self.on_step = on_step
         self.belt_travel_m = 0.0
@@ -305,8 +319,8 @@ class BeltLine(World):
         if self._settling and self.steps % REST_CHECK_STEPS == 0:
             self._fuse_resting()
         if self.belt_speed_mps > 0:
-            # One feed slot every spacing_m of travel; a slot's events (a group) are placed together.
-            while self._fed < len(self._feed) and self.belt_travel_m >= self._feed[self._fed].slot * self.spacing_m:
+            # A slot's events (a group) are placed together, when the feed rule says (class docstring).
+            while self._fed < len(self._feed) and self._slot_enters(self._feed[self._fed].slot):
                 e = self._feed[self._fed]
                 xy = (self.conveyor.spawn_point[:2] + e.across_m * self.conveyor.lateral[:2]
                       + e.along_m * self.conveyor.direction[:2])
@@ -314,6 +328,25 @@ class BeltLine(World):
                                                rgb=e.rgb, model=e.model))
                 self._fed += 1
             self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
+
+    def _slot_enters(self, slot: int) -> bool:
+        """Whether feed slot ``slot`` enters the running belt now: "travel" once the belt has
+        travelled ``slot`` spacings; "supply" once it is due (a slot every spacing over the belt's
+        speed since the belt first ran) and the belt has moved SUPPLY_GAP_M (at most a spacing)
+        since the last slot entered."""
+        if self.feed == "travel":
+            return self.belt_travel_m >= slot * self.spacing_m
+        if slot in self.feed_late_s:
+            return True  # the rest of a group whose first object entered
+        if self._supply_t0 is None:
+            self._supply_t0 = self.time_s
+        due_s = self._supply_t0 + slot * self.spacing_m / self.run_speed_mps
+        gap = min(SUPPLY_GAP_M, self.spacing_m)
+        if self.time_s < due_s - 1e-9 or self.belt_travel_m - self._entry_travel_m < gap - 1e-9:
+            return False
+        self.feed_late_s[slot] = self.time_s - due_s
+        self._entry_travel_m = self.belt_travel_m
+        return True
         blocked = False
         for body in sorted(self.objects):
             if body in self._binned:

@@ -93,7 +93,7 @@ class Episode:
                              belt=cell.belt)
         # From here a first signal only sets interrupts' flag; _loop ends the episode at its next step.
         with interrupts.deferred(), BeltLine(cell, rng, events, s.objects.spacing_m, s.belt.mode, log.on_step,
-                                             guard=self.guard) as line:
+                                             guard=self.guard, feed=s.belt.feed) as line:
             log.bind(line)
             log.start_step = line.steps
             detector = self.detector if self.detector is not None else make_detector(self.detector_kind, line,

@@ -326,6 +326,8 @@ class EpisodeRecorder:
             "scenario": self.scenario.name, "seed": self.seed, "detector": self.detector_kind, "finished": final,
             "belt_mode": self.belt_mode,
             "belt_stops": line.belt_stops if line is not None else 0,
+            "feed": line.feed if line is not None else "",
+            "feed_late_s_max": max(line.feed_late_s.values(), default=0.0) if line is not None else 0.0,
             **totals,
             "bin_changes": len(line.bin_changes) if line is not None else 0,
             "bin_wait_s": self.bin_wait_s,

@@ -24,6 +24,7 @@ from pipelines.toml_schema import check_in, check_range, fail
 DETECTORS = ("oracle", "maskrcnn")
 DETECTOR_SCORINGS = ("class", "objectness")  # detectors.model.SCORINGS, named here without importing torch
 BELT_MODES = ("tracking", "stop-and-go")
+FEEDS = ("travel", "supply")  # belt.feed: pipelines/belt_line.py
 TIME_LIMIT_TAIL_S = 30.0  # after the last object is fed, time for it to be picked
 MAX_TIME_LIMIT_S = 36000.0  # ten simulated hours
 MAX_OBJECTS = 20000  # objects in one episode (an hour at the default feed is about 1,260)
@@ -74,10 +75,13 @@ class BeltSpec:
     is lifted); encoder_noise_m: sigma of the belt encoder's travel reading [m];
     pick_offset_m: the pick zone's distance downstream of the belt centre [m]; centre_xy_m: the
     belt's centre on the floor plan, base frame [m] (it runs along +y); top_height_m: its
-    carrying surface above the floor [m]."""
+    carrying surface above the floor [m]; feed: "travel" (a feed slot every objects.spacing_m of
+    belt travel: a stopped belt holds the feed back) or "supply" (slots come due in time, as an
+    upstream line delivers them, and queue while the belt stands: pipelines/belt_line.py)."""
 
     speed_mps: float = 0.2
     mode: str = "tracking"
+    feed: str = "travel"
     encoder_noise_m: float = 0.0005
     pick_offset_m: float = 0.0
     centre_xy_m: tuple[float, float] = BeltConfig.centre_xy_m
@@ -88,6 +92,7 @@ class BeltSpec:
         if not self.speed_mps > 0:
             fail(f"{p}.speed_mps", self.speed_mps, f"a number in (0, {MAX_BELT_SPEED_MPS}] (a running belt)")
         check_in(f"{p}.mode", self.mode, BELT_MODES)
+        check_in(f"{p}.feed", self.feed, FEEDS)
         check_range(f"{p}.encoder_noise_m", self.encoder_noise_m, 0.0, 0.01)
 
 

@@ -1,11 +1,15 @@
 """`graspdemo throughput`: the highest arrival rate a scenario's cell sustains, in each belt mode.
 
-For each belt mode, episodes of the scenario run at rising arrival rates (objects fed per hour:
-the belt's speed over the spacing); the sweep of a mode stops after FAILURES_TO_STOP rates in a
-row where the share placed in the right bin falls below ``min_placed_rate`` (one failure can be
-a single dropped object, not the cell's limit). The highest rate that kept the share is the
-mode's sustainable arrival rate, and its placed-per-hour figure the sustained throughput. A PNG
-plots placed share and placed per hour against the arrival rate, both modes.
+For each belt mode, episodes of the scenario run at rising arrival rates (objects supplied per
+hour: the belt's speed over the spacing). The objects come as an upstream line supplies them
+(``belt.feed = "supply"``): on time whatever the belt does, queued at its entry while it stands.
+A rate is sustained when the share placed in the right bin is at least ``min_placed_rate`` and
+no object waited at the entry longer than one arrival interval (a cell that stops the belt for
+longer than it has to spare falls behind its supply, and the queue grows). The sweep of a mode
+stops after FAILURES_TO_STOP rates in a row that are not sustained (one failure can be a single
+dropped object, not the cell's limit). The highest sustained rate is the mode's sustainable
+arrival rate, and its placed-per-hour figure the sustained throughput. A PNG plots placed share
+and placed per hour against the arrival rate, both modes.
 """
 
 from __future__ import annotations
@@ -48,7 +52,13 @@ class ThroughputConfig:
 def at_rate(scenario: Scenario, mode: str, rate_per_h: float, objects: int) -> Scenario:
     """The scenario in ``mode`` feeding ``objects`` at ``rate_per_h`` (spacing = speed x 3600 / rate)."""
     spacing = scenario.belt.speed_mps * 3600.0 / rate_per_h
-    return scenario.replace(belt={"mode": mode}, objects={"spacing_m": spacing}).with_objects(objects)
+    return scenario.replace(belt={"mode": mode, "feed": "supply"}, objects={"spacing_m": spacing}).with_objects(objects)
+
+
+def sustained(point: dict, min_placed_rate: float) -> bool:
+    """Whether a sweep point kept its arrival rate (module docstring)."""
+    return (point["placed_rate"] >= min_placed_rate
+            and point["feed_late_s_max"] <= 3600.0 / point["arrival_per_hour"] + 1e-9)
 
 
 def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) -> dict:
@@ -64,11 +74,13 @@ def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) 
                                 detector_kind=config.detector)
             point = {"arrival_per_hour": rate, "placed_rate": summary["placed_correct_rate"],
                      "placed_per_hour": summary["picks_per_hour_sim"], "missed": summary["missed"],
-                     "false_attempts": summary["false_attempts"], "mean_cycle_s_sim": summary["mean_cycle_s_sim"]}
+                     "false_attempts": summary["false_attempts"], "mean_cycle_s_sim": summary["mean_cycle_s_sim"],
+                     "belt_stops": summary["belt_stops"], "feed_late_s_max": summary["feed_late_s_max"]}
+            point["sustained"] = sustained(point, config.min_placed_rate)
             points.append(point)
             if progress is not None:
                 progress(mode, point)
-            if point["placed_rate"] >= config.min_placed_rate:
+            if point["sustained"]:
                 best, failures = point, 0
             else:
                 failures += 1

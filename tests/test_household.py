@@ -67,6 +67,32 @@ def test_a_footprint_turns_with_the_yaw():
     assert box.widest_m == pytest.approx(2 * math.hypot(0.04, 0.01))
 
 
+def test_a_supply_feed_queues_while_the_belt_stands_and_lets_slots_in_a_gap_apart():
+    """Slots come due every 2.5 s (0.5 m at 0.2 m/s); the belt stands from 1 s to 6 s: the two slots
+    due meanwhile wait, then each enters once the belt has moved SUPPLY_GAP_M past the last one's
+    entry (slot 0's entry had 0.2 m of it before the stop)."""
+    from pipelines.belt_line import SUPPLY_GAP_M
+
+    events = plan(count=4, group=(1, 1))
+    cell = CellConfig(camera=SMALL_CAMERA, bins=None)
+    with BeltLine(cell, np.random.default_rng(0), events, 0.5, "stop-and-go", feed="supply") as line:
+        line.start_belt()
+        line.step(240)
+        line.stop_belt()
+        line.step(5 * 240)
+        assert line.feed_late_s == {0: 0.0}  # slots 1 and 2 are due, and wait
+        line.start_belt()
+        line.step(6 * 240)
+        gap_s = SUPPLY_GAP_M / 0.2
+        first = 6.0 + gap_s - 1.0  # the restart plus what the gap still lacked
+        expected = {0: 0.0, 1: first - 2.5, 2: first + gap_s - 5.0, 3: first + 2 * gap_s - 7.5}
+        assert line.feed_late_s.keys() == expected.keys()
+        for slot, late in expected.items():
+            assert line.feed_late_s[slot] == pytest.approx(late, abs=2 / 240)
+    with pytest.raises(ValueError, match="feed: got 'belt'"):
+        BeltLine(cell, np.random.default_rng(0), events, 0.5, "tracking", feed="belt")
+
+
 def test_a_model_footprint_is_where_the_body_lies(tmp_path):
     """The mug's handle puts its extent off its base frame: the footprint says where, as the world does."""
     s = load_scenario("unseen")
