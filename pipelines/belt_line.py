@@ -328,25 +328,6 @@ class BeltLine(World):
                                                rgb=e.rgb, model=e.model))
                 self._fed += 1
             self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
-
-    def _slot_enters(self, slot: int) -> bool:
-        """Whether feed slot ``slot`` enters the running belt now: "travel" once the belt has
-        travelled ``slot`` spacings; "supply" once it is due (a slot every spacing over the belt's
-        speed since the belt first ran) and the belt has moved SUPPLY_GAP_M (at most a spacing)
-        since the last slot entered."""
-        if self.feed == "travel":
-            return self.belt_travel_m >= slot * self.spacing_m
-        if slot in self.feed_late_s:
-            return True  # the rest of a group whose first object entered
-        if self._supply_t0 is None:
-            self._supply_t0 = self.time_s
-        due_s = self._supply_t0 + slot * self.spacing_m / self.run_speed_mps
-        gap = min(SUPPLY_GAP_M, self.spacing_m)
-        if self.time_s < due_s - 1e-9 or self.belt_travel_m - self._entry_travel_m < gap - 1e-9:
-            return False
-        self.feed_late_s[slot] = self.time_s - due_s
-        self._entry_travel_m = self.belt_travel_m
-        return True
         blocked = False
         for body in sorted(self.objects):
             if body in self._binned:
@@ -377,6 +358,25 @@ class BeltLine(World):
         if (self.mode == "stop-and-go" and blocked and self.belt_speed_mps > 0
                 and self.belt_travel_m >= self._mute_until_m):
             self.stop_belt()  # the drive's interlock with the barrier
+
+    def _slot_enters(self, slot: int) -> bool:
+        """Whether feed slot ``slot`` enters the running belt now: "travel" once the belt has
+        travelled ``slot`` spacings; "supply" once it is due (a slot every spacing over the belt's
+        speed since the belt first ran) and the belt has moved SUPPLY_GAP_M (at most a spacing)
+        since the last slot entered."""
+        if self.feed == "travel":
+            return self.belt_travel_m >= slot * self.spacing_m
+        if slot in self.feed_late_s:
+            return True  # the rest of a group whose first object entered
+        if self._supply_t0 is None:
+            self._supply_t0 = self.time_s
+        due_s = self._supply_t0 + slot * self.spacing_m / self.run_speed_mps
+        gap = min(SUPPLY_GAP_M, self.spacing_m)
+        if self.time_s < due_s - 1e-9 or self.belt_travel_m - self._entry_travel_m < gap - 1e-9:
+            return False
+        self.feed_late_s[slot] = self.time_s - due_s
+        self._entry_travel_m = self.belt_travel_m
+        return True
 
     def _view_upstream_m(self) -> float:
         """How far upstream of the pick line [m] the true camera sees the belt's centre line."""
