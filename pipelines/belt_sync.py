@@ -16,10 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.ik import solve_batch
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from app.sim.trajectory import JointPath
 
 MAX_STEP_JUMP_RAD = 0.05  # between consecutive physics steps: more is an IK branch change
+FIRST_STEP_JUMP_RAD = 0.5  # from the seed (the arm's commanded joints) to a path's first sample
 MIN_APPROACH_COS = 0.5  # approaches up to 60 deg from straight down
 INTERCEPT_ITERATIONS = 5  # arrival time <-> intercept point, until they agree within a step
 
@@ -67,17 +69,44 @@ class BeltSync:
         grasp pose; velocities from consecutive samples (the last: the belt's motion). None when
         an IK solve fails or jumps (the path leaves the arm's branch)."""
         n = len(heights_m)
-        Q = np.empty((n + 1, self.chain.dof))
-        q = np.asarray(q_seed, dtype=float)
-        for k in range(n + 1):
-            h = heights_m[min(k, n - 1)]
-            t = t0_s + (k + 1) * self.dt_s
-            result = self.solver.solve(self.pose_at(T_belt_tcp, clock, t, h), q)
-            if not result.success or np.max(np.abs(result.q - q)) > (MAX_STEP_JUMP_RAD if k else 0.5):
-                return None
-            Q[k] = q = result.q
+        poses = np.array([self.pose_at(T_belt_tcp, clock, t0_s + (k + 1) * self.dt_s, heights_m[min(k, n - 1)])
+                          for k in range(n + 1)])
+        q_seed = np.asarray(q_seed, dtype=float)
+        Q = self._solve_all(poses, q_seed)
+        if Q is None:
+            Q = self._solve_in_turn(poses, q_seed)
+        if Q is None:
+            return None
         V = np.diff(Q, axis=0) / self.dt_s
         return JointPath(Q[:n], V, self.dt_s)
+
+    @staticmethod
+    def _smooth(Q: np.ndarray, q_seed: np.ndarray) -> bool:
+        """Whether joint samples Q stay on the seed's branch: no jump between consecutive samples."""
+        steps = np.max(np.abs(np.diff(np.vstack([q_seed, Q]), axis=0)), axis=1)
+        return bool(steps[0] <= FIRST_STEP_JUMP_RAD and np.all(steps[1:] <= MAX_STEP_JUMP_RAD))
+
+    def _solve_all(self, poses: np.ndarray, q_seed: np.ndarray) -> np.ndarray | None:
+        """Every sample in one batched solve from the seed (the production kernel, no restarts);
+        None when one fails or the samples jump (then they are solved in turn)."""
+        s = self.solver
+        result = solve_batch(self.chain, poses, np.tile(q_seed, (len(poses), 1)), tolerance=s.tolerance,
+                             max_iterations=s.max_iterations, attempt_iterations=s.attempt_iterations,
+                             damping=s.damping, restarts=0)
+        if not np.all(result.success) or not self._smooth(result.q, q_seed):
+            return None
+        return result.q
+
+    def _solve_in_turn(self, poses: np.ndarray, q_seed: np.ndarray) -> np.ndarray | None:
+        """Each sample seeded by the one before (the solver's restarts allowed); None on a failure or jump."""
+        Q = np.empty((len(poses), self.chain.dof))
+        q = q_seed
+        for k, T in enumerate(poses):
+            result = self.solver.solve(T, q)
+            if not result.success:
+                return None
+            Q[k] = q = result.q
+        return Q if self._smooth(Q, q_seed) else None
 
     def state_at(self, T_belt_tcp, clock: BeltClock, t_s: float, height_m: float, q_seed):
         """(q, qd) of the arm holding the TCP ``height_m`` above the moving grasp pose at ``t_s``,

@@ -102,7 +102,10 @@ def write_plot(result: dict, path: Path, title: str, min_placed_rate: float = MI
     for mode, r in result.items():
         x = [p["arrival_per_hour"] for p in r["points"]]
         ax1.plot(x, [100 * (p["placed_rate"] or 0) for p in r["points"]], "o-", label=mode)
-        ax2.plot(x, [p["placed_per_hour"] or 0 for p in r["points"]], "o-", label=mode)
+        line, = ax2.plot(x, [p["placed_per_hour"] or 0 for p in r["points"]], "o-", label=mode)
+        late = [p for p in r["points"] if not p.get("sustained", True)]
+        ax2.plot([p["arrival_per_hour"] for p in late], [p["placed_per_hour"] or 0 for p in late], "x",
+                 color=line.get_color(), ms=10, mew=2, label=f"{mode}: not sustained")
     ax1.axhline(100 * min_placed_rate, color="grey", ls="--", lw=1)
     ax1.set(xlabel="arrival rate [objects/h]", ylabel="placed in the right bin [%]", title="placed share")
     ax2.plot(ax2.get_xlim(), ax2.get_xlim(), color="grey", ls=":", lw=1, label="placed = arrived")
