@@ -5,12 +5,14 @@ class of object files, its models' heights at rest (app.sim.object_models) times
 label is kept when the object's height above the belt, measured on its cloud, lies within its
 class's range (HEIGHT_TOLERANCE_M either side) and the class holds at least MIN_CLASS_SHARE of
 the detection's object probability; otherwise, in a cell with ``other`` bins, the object is
-``other``. A yellow brick labelled duck is 5-7 cm tall; a duck is 8-10 cm.
+``other``. A yellow brick labelled duck stands 4.7-6.4 cm; a duck 7.1-9.5 cm upright.
 """
 
 from __future__ import annotations
 
-HEIGHT_TOLERANCE_M = 0.006  # the cloud's top [m] is within a few mm of the object's
+# The cloud's top lies 0-2 mm below the object's (measured on 74 household detections against
+# their bodies' tops), and a brick the detector calls duck stands at most 6.4 cm, a duck at least 7.1.
+HEIGHT_TOLERANCE_M = 0.003
 MIN_CLASS_SHARE = 0.6  # below this the label is the detector's guess among several classes
 
 

@@ -25,6 +25,26 @@ def test_a_model_class_stands_as_tall_as_its_models_at_rest():
     assert lego.rest_height_m * lego.scale[1] < lo - HEIGHT_TOLERANCE_M  # a brick labelled duck is told apart
 
 
+def test_a_urdf_model_stands_as_tall_as_its_collision_shape_not_its_bounding_box(tmp_path):
+    """A mesh collides as its convex hull, whose bounding box the collision margin makes taller at
+    either end; the rest height is the block's own, within the hull's margin."""
+    import itertools
+
+    from app.sim.object_models import measure_model
+
+    corners = list(itertools.product((-0.03, 0.03), (-0.02, 0.02), (-0.015, 0.015)))
+    faces = ((1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4))
+    (tmp_path / "block.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                        + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces))
+    urdf = tmp_path / "block.urdf"
+    urdf.write_text('<robot name="block"><link name="base"><inertial><mass value="0.1"/>'
+                    '<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
+                    '<collision><geometry><mesh filename="block.obj"/></geometry></collision></link></robot>')
+    block = measure_model(str(urdf), "block", (1.0, 1.0), (0.1, 0.1), 0.5, "objects.models[0]")
+    assert block.rest_height_m == pytest.approx(0.03, abs=0.0025)  # the hull's own margin: 1-2 mm
+    assert block.extent_m[2] > 0.03 + 0.005  # its bounding box (the extent's) is 6 mm taller
+
+
 def test_a_label_that_does_not_fit_goes_to_the_fallback():
     heights = {"duck": (0.077, 0.102)}
     assert checked_class("duck", 0.99, 0.085, heights, "other") == "duck"

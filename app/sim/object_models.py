@@ -181,19 +181,34 @@ def _measure_urdf(path: Path, mass_kg: float, friction: float,
 
 
 def _rest_height(sim: BulletClient, body: int, mass_kg: float, friction: float) -> float:
-    """The height [m] of ``body`` once it has come to rest on a floor, dropped from REST_DROP_M."""
+    """The height [m] of ``body``'s top above a floor (z = 0) once it has come to rest there,
+    dropped from REST_DROP_M: the highest hit of vertical rays cast REST_RAY_PITCH_M apart over its
+    footprint. Not its bounding box: that grows by the collision margin at both ends (2-4 mm for
+    a convex hull), and a hull that sinks into the floor stretches it further (the teddy's by 22 mm)."""
     p = sim.p
     floor = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=sim.id), physicsClientId=sim.id)
     p.changeDynamics(floor, -1, lateralFriction=0.8, physicsClientId=sim.id)
     finish_body(sim, body, mass_kg, friction, REST_DROP_M, box_inertia=True)
     for _ in range(REST_SETTLE_STEPS):
         p.stepSimulation(physicsClientId=sim.id)
-    lo, hi = p.getAABB(body, -1, physicsClientId=sim.id)
-    return float(hi[2] - lo[2])
+    lo, hi = (np.array(v) for v in p.getAABB(body, -1, physicsClientId=sim.id))
+    X, Y = np.meshgrid(np.arange(lo[0], hi[0] + REST_RAY_PITCH_M, REST_RAY_PITCH_M),
+                       np.arange(lo[1], hi[1] + REST_RAY_PITCH_M, REST_RAY_PITCH_M))
+    xy = np.column_stack([X.ravel(), Y.ravel()])
+    top = 0.0
+    for k in range(0, len(xy), RAYS_PER_BATCH):
+        chunk = xy[k:k + RAYS_PER_BATCH]
+        starts = np.column_stack([chunk, np.full(len(chunk), hi[2] + 0.01)])
+        ends = np.column_stack([chunk, np.zeros(len(chunk))])
+        hits = p.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=sim.id)
+        top = max([top] + [h[3][2] for h in hits if h[0] == body])
+    return float(top) if top > 0 else float(hi[2] - lo[2])
 
 
 REST_DROP_M = 0.005  # the rest height's drop onto the floor
 REST_SETTLE_STEPS = 480  # 2 s at the client's 240 Hz
+REST_RAY_PITCH_M = 0.002  # the rest height's ray grid
+RAYS_PER_BATCH = 16384  # PyBullet's limit for one rayTestBatch
 
 
 def model_cache_dir() -> Path:
