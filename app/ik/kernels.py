@@ -9,8 +9,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
+
+# The batched kernel's threads: OpenMP or numba's own work queue. TBB comes first by default, and
+# the TBB some environments ship is older than numba accepts (it warns on every first call).
+numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 TWO_PI = 2.0 * math.pi
 
