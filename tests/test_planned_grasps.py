@@ -58,3 +58,23 @@ def test_tracks_keep_the_latest_planned_grasps_relative_to_the_top_down_pose():
     # Where the belt has carried the object 0.3 m, the planned pose moved with it.
     T_now = track.T_base_tcp(0.3) @ track.planned[0][0]
     assert np.allclose(T_now[:3, 3], [1.02, 0.5, 0.84]) and np.allclose(T_now[:3, :3], tilted(20.0)[:3, :3])
+
+
+def test_a_follow_path_solved_in_one_batch_is_the_one_solved_sample_by_sample():
+    """The batched solve of a follow path (the descend of a tilted grasp on the moving belt) gives
+    the samples the solver finds one by one, each seeded by the last: the same branch, to 1e-8 rad."""
+    from app.ik import ProductionSolver
+    from app.kinematics import load_robot
+
+    chain = load_robot("irb4600")
+    sync = BeltSync(chain, ProductionSolver(chain, tolerance=1e-10), [0.0, 1.0, 0.0], 1 / 240, limits=None)
+    clock = BeltClock(time_s=0.0, travel_m=0.0, speed_mps=0.2)
+    T_belt = tilted(20.0, (1.0, -0.2, 0.85))
+    seed = sync.solver.solve(sync.pose_at(T_belt, clock, 1 / 240, 0.1), np.radians([0, 20, 10, 0, 50, 0])).q
+    heights = np.linspace(0.1, 0.0, 56)
+    poses = np.array([sync.pose_at(T_belt, clock, (k + 1) / 240, heights[min(k, 55)]) for k in range(57)])
+    batch, in_turn = sync._solve_all(poses, seed), sync._solve_in_turn(poses, seed)
+    assert batch is not None and in_turn is not None
+    np.testing.assert_allclose(batch, in_turn, atol=1e-8)
+    path = sync.follow(T_belt, clock, 0.0, heights, seed)
+    np.testing.assert_allclose(path.positions, batch[:56], atol=1e-12)
