@@ -140,7 +140,10 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
     missed: objects that left the reachable window (or stayed on the belt) without an attempt;
     false_attempts: attempts whose fingers closed where no object was; picks_per_hour_sim: objects
     placed in the right bin per hour of simulated time from ``first_seen_s`` (the first object
-    entering the camera's view) to the last such placement (``span_s_sim``)."""
+    entering the camera's view) to the last such placement (``span_s_sim``); release_pace_per_hour:
+    the steady pace of those placements, one fewer than their count over the time from the first
+    release to the last (``release_span_s_sim``): the rate at which the cell placed, free of the
+    first object's wait to be seen and picked."""
     placed = [p for p in picks if p.outcome == "placed"]
     correct = [p for p in placed if p.correct]
     cycles = [p.cycle_s_sim for p in picks if p.outcome in ("placed", "dropped") and np.isfinite(p.cycle_s_sim)]
@@ -153,6 +156,7 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         outcomes["not_reached"] = unhandled
     releases = [p.released_s_sim for p in correct if np.isfinite(p.released_s_sim)]
     span = max(releases) - first_seen_s if releases and first_seen_s is not None else float("nan")
+    release_span = max(releases) - min(releases) if len(releases) >= 2 else float("nan")
     return {
         "objects": objects,
         "placed": len(placed),
@@ -168,6 +172,8 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         "mean_cycle_s_wall": float(np.mean(walls)) if walls else float("nan"),
         "picks_per_hour_sim": 3600.0 * len(correct) / span if span > 0 else float("nan"),
         "span_s_sim": span,
+        "release_pace_per_hour": 3600.0 * (len(releases) - 1) / release_span if release_span > 0 else float("nan"),
+        "release_span_s_sim": release_span,
         "sim_s": sim_s,
         "wall_s": wall_s,
         "wall_s_per_pick": wall_s / max(len(picks), 1),
@@ -212,6 +218,9 @@ def merge(episodes: list[dict]) -> dict:
     picks = sum(len(e["picks"]) for e in episodes)
     wall = sum(e["wall_s"] for e in episodes)
     span = sum(e["span_s_sim"] or 0.0 for e in episodes)
+    paced_episodes = [e for e in episodes if np.isfinite(e.get("release_span_s_sim") or float("nan"))]
+    paced = sum(e["placed_correct"] - 1 for e in paced_episodes)
+    release_span = sum(e["release_span_s_sim"] for e in paced_episodes)
     outcomes: dict[str, int] = {}
     failures: dict[str, int] = {}
     for e in episodes:
@@ -238,6 +247,7 @@ def merge(episodes: list[dict]) -> dict:
         "feed_late_s_max": max((e.get("feed_late_s_max", 0.0) for e in episodes), default=0.0),
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
         "picks_per_hour_sim": 3600.0 * correct / span if span > 0 else float("nan"),
+        "release_pace_per_hour": 3600.0 * paced / release_span if release_span > 0 else float("nan"),
         "wall_s": wall,
         "wall_s_per_pick": wall / max(picks, 1),
         "real_time_factor": sum(e["sim_s"] for e in episodes) / wall if wall > 0 else float("nan"),

@@ -2,14 +2,14 @@
 
 For each belt mode, episodes of the scenario run at rising arrival rates (objects supplied per
 hour: the belt's speed over the spacing). The objects come as an upstream line supplies them
-(``belt.feed = "supply"``): on time whatever the belt does, queued at its entry while it stands.
-A rate is sustained when the share placed in the right bin is at least ``min_placed_rate`` and
-no object waited at the entry longer than one arrival interval (a cell that stops the belt for
-longer than it has to spare falls behind its supply, and the queue grows). The sweep of a mode
-stops after FAILURES_TO_STOP rates in a row that are not sustained (one failure can be a single
-dropped object, not the cell's limit). The highest sustained rate is the mode's sustainable
-arrival rate, and its placed-per-hour figure the sustained throughput. A PNG plots placed share
-and placed per hour against the arrival rate, both modes.
+(``belt.feed = "supply"``): on time whatever the belt does, queued at its entry while it stands,
+so a cell's own belt stops do not slow its arrivals. A rate is sustained when the share placed
+in the right bin is at least ``min_placed_rate`` and the cell placed at the arrival rate: its
+release pace (placements per hour from the first release to the last) at least PACE_SHARE of it.
+The sweep of a mode stops after FAILURES_TO_STOP rates in a row that are not sustained (one
+failure can be a single dropped object, not the cell's limit). The highest sustained rate is the
+mode's sustainable arrival rate, and its release pace the sustained throughput. A PNG plots
+placed share and placed per hour against the arrival rate, both modes.
 """
 
 from __future__ import annotations
@@ -21,6 +21,9 @@ from pipelines.scenario import BELT_MODES, Scenario
 
 DEFAULT_RATES_PER_H = (400, 600, 800, 1000, 1100, 1200, 1300, 1400, 1500, 1600, 1800, 2000)
 MIN_PLACED_RATE = 0.99
+# A cell that keeps up places at the arrival rate; over a short episode the first and last release
+# times jitter by up to a cycle, so the pace may read up to this much below it (20 objects: 2 %).
+PACE_SHARE = 0.98
 FAILURES_TO_STOP = 2
 
 
@@ -57,8 +60,9 @@ def at_rate(scenario: Scenario, mode: str, rate_per_h: float, objects: int) -> S
 
 def sustained(point: dict, min_placed_rate: float) -> bool:
     """Whether a sweep point kept its arrival rate (module docstring)."""
-    return (point["placed_rate"] >= min_placed_rate
-            and point["feed_late_s_max"] <= 3600.0 / point["arrival_per_hour"] + 1e-9)
+    pace = point["release_pace_per_hour"]
+    return bool(point["placed_rate"] >= min_placed_rate and pace is not None
+                and pace >= PACE_SHARE * point["arrival_per_hour"])
 
 
 def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) -> dict:
@@ -75,7 +79,8 @@ def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) 
             point = {"arrival_per_hour": rate, "placed_rate": summary["placed_correct_rate"],
                      "placed_per_hour": summary["picks_per_hour_sim"], "missed": summary["missed"],
                      "false_attempts": summary["false_attempts"], "mean_cycle_s_sim": summary["mean_cycle_s_sim"],
-                     "belt_stops": summary["belt_stops"], "feed_late_s_max": summary["feed_late_s_max"]}
+                     "belt_stops": summary["belt_stops"], "feed_late_s_max": summary["feed_late_s_max"],
+                     "release_pace_per_hour": summary.get("release_pace_per_hour")}
             point["sustained"] = sustained(point, config.min_placed_rate)
             points.append(point)
             if progress is not None:
@@ -87,7 +92,7 @@ def sweep(scenario: Scenario, config: ThroughputConfig, out_dir, progress=None) 
                 if failures >= FAILURES_TO_STOP:
                     break
         result[mode] = {"arrival_per_hour": None if best is None else best["arrival_per_hour"],
-                        "max_placed_per_hour": None if best is None else best["placed_per_hour"],
+                        "max_placed_per_hour": None if best is None else best["release_pace_per_hour"],
                         "points": points}
     return result
 
@@ -102,14 +107,14 @@ def write_plot(result: dict, path: Path, title: str, min_placed_rate: float = MI
     for mode, r in result.items():
         x = [p["arrival_per_hour"] for p in r["points"]]
         ax1.plot(x, [100 * (p["placed_rate"] or 0) for p in r["points"]], "o-", label=mode)
-        line, = ax2.plot(x, [p["placed_per_hour"] or 0 for p in r["points"]], "o-", label=mode)
+        line, = ax2.plot(x, [p["release_pace_per_hour"] or 0 for p in r["points"]], "o-", label=mode)
         late = [p for p in r["points"] if not p.get("sustained", True)]
-        ax2.plot([p["arrival_per_hour"] for p in late], [p["placed_per_hour"] or 0 for p in late], "x",
+        ax2.plot([p["arrival_per_hour"] for p in late], [p["release_pace_per_hour"] or 0 for p in late], "x",
                  color=line.get_color(), ms=10, mew=2, label=f"{mode}: not sustained")
     ax1.axhline(100 * min_placed_rate, color="grey", ls="--", lw=1)
     ax1.set(xlabel="arrival rate [objects/h]", ylabel="placed in the right bin [%]", title="placed share")
     ax2.plot(ax2.get_xlim(), ax2.get_xlim(), color="grey", ls=":", lw=1, label="placed = arrived")
-    ax2.set(xlabel="arrival rate [objects/h]", ylabel="placed per hour (simulated)", title="throughput")
+    ax2.set(xlabel="arrival rate [objects/h]", ylabel="placed per hour (release pace, simulated)", title="throughput")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend()

@@ -101,3 +101,13 @@ def test_throughput_sweep_on_a_small_case(tmp_path, capsys):
     r = json.loads(capsys.readouterr().out)
     assert r["tracking"]["arrival_per_hour"] in (600.0, 1000.0)
     assert len(r["points"]["tracking"]) >= 1 and (tmp_path / "default_throughput.png").stat().st_size > 1000
+
+
+def test_a_rate_is_sustained_only_when_the_cell_places_at_its_pace():
+    from pipelines.throughput import PACE_SHARE, sustained
+
+    point = {"arrival_per_hour": 1200.0, "placed_rate": 1.0, "release_pace_per_hour": 1195.0}
+    assert sustained(point, 0.99)
+    assert not sustained({**point, "release_pace_per_hour": PACE_SHARE * 1200.0 - 1.0}, 0.99)  # falls behind
+    assert not sustained({**point, "placed_rate": 0.98}, 0.99)  # keeps pace, loses objects
+    assert not sustained({**point, "release_pace_per_hour": None}, 0.99)  # fewer than two placed

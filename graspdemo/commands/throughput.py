@@ -11,8 +11,8 @@ def register(sub) -> None:
         "throughput", help="raise the arrival rate until the placed share drops, in both belt modes (table + PNG)",
         description="Episodes of the scenario at rising arrival rates, in each belt mode, the objects supplied on "
         "time and queued while the belt stands, until the share placed in the right bin falls below --min-placed "
-        "or an object waits at the belt's entry longer than one arrival interval; prints per mode the highest "
-        "sustainable arrival rate and its placed-per-hour figure, and writes a plot (docs/episodes.md, Throughput).")
+        "or the cell places slower than 98 % of the arrivals; prints per mode the highest sustainable arrival rate "
+        "and its placed-per-hour pace, and writes a plot (docs/episodes.md, Throughput).")
     p.add_argument("--scenario", default="default", metavar="NAME|FILE", help="(default %(default)s)")
     p.add_argument("--objects", type=int, default=30, help="objects per episode (default %(default)s)")
     p.add_argument("--seeds", type=int, default=1, help="episodes per rate, seeds 0.. (default %(default)s)")
@@ -54,7 +54,7 @@ def run(args) -> int:
     def show(mode: str, point: dict) -> None:
         placed = 100 * (point["placed_rate"] or 0)
         print(f"{mode:>12} arrival {point['arrival_per_hour']:6.0f}/h: placed {placed:5.1f} %, "
-              f"{point['placed_per_hour'] or 0:6.0f}/h, missed {point['missed']}, longest wait at the entry "
+              f"pace {point['release_pace_per_hour'] or 0:6.0f}/h, missed {point['missed']}, longest wait at the entry "
               f"{point['feed_late_s_max']:.1f} s{'' if point['sustained'] else ' (not sustained)'}", file=sys.stderr)
 
     result = sweep(scenario, config, args.out, progress=None if args.json else show)
@@ -66,7 +66,8 @@ def run(args) -> int:
         return 0
     for mode, r in result.items():
         if r["arrival_per_hour"] is None:
-            print(f"{mode}: no rate tried was sustained ({100 * config.min_placed_rate:.0f} % placed, no queue)")
+            print(f"{mode}: no rate tried was sustained "
+                  f"({100 * config.min_placed_rate:.0f} % placed at the arrival pace)")
         else:
             print(f"{mode}: sustains {r['arrival_per_hour']:.0f} arrivals/h, {r['max_placed_per_hour']:.0f} placed/h")
     print(f"wrote {png}")
