@@ -95,17 +95,18 @@ class GuardedObjects(dict):
 
 
 class BeltLine(World):
-    """The cell plus what a conveyor line adds: a feeder that places the next feed slot's objects
-    (one, or a group side by side) every ``spacing_m`` of belt travel (``feed="travel"``: a
-    stopped belt holds the feed back) or, with ``feed="supply"``, as an upstream line supplies
-    them, a slot every ``spacing_m`` over the belt's speed in time, queued while the belt
-    stands and let in SUPPLY_GAP_M apart when it runs (``feed_late_s``: how late each slot
-    entered) (the planned events of
-    app.sim.objects.plan_spawns, whose ``slot`` and ``along_m`` say when and where; built-in
-    classes and the cell's models alike, each with its drawn model, scale or size, and mass), a
-    light barrier at the pick line (in "stop-and-go" mode the belt drive's interlock stops the
-    belt when it is blocked), a servo that plays a joint path while
-    anything else steps the world, and an observer called after every physics step (the video)."""
+    """The cell plus what a conveyor line adds: a feeder, a light barrier at the pick line (in
+    "stop-and-go" mode the belt drive's interlock stops the belt when it is blocked), a servo that
+    plays a joint path while anything else steps the world, and an observer called after every
+    physics step (the video).
+
+    The feeder places the planned events of app.sim.objects.plan_spawns (``slot`` and ``along_m``
+    say when and where; built-in classes and the cell's models alike, each with its drawn model,
+    scale or size, and mass), a slot's objects (one, or a group side by side) together. With
+    ``feed="travel"`` a slot enters every ``spacing_m`` of belt travel: a stopped belt holds the
+    feed back. With ``feed="supply"`` the slots come as an upstream line delivers them, one every
+    ``spacing_m`` over the belt's speed in time, wait at the entry while the belt stands, and
+    enter SUPPLY_GAP_M of travel apart when it runs (``feed_late_s``: how late each slot entered)."""
 
     def __init__(self, config, rng: np.random.Generator, events, spacing_m: float, mode: str,
                  on_step=None, guard: bool = False, feed: str = "travel"):
