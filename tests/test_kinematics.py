@@ -223,7 +223,8 @@ def test_references_work_in_the_base_frame_under_a_world_link(sim, rng):
     chain = chain_from_urdf(*UR5_WORLD)
     pybullet = PyBulletReference(chain, UR5_WORLD[0], sim)
     assert np.abs(pybullet.T_world_base[:3, 3] - [0.1, -0.2, 0.5]).max() < PYBULLET_TOL
-    trac = TracIKReference(chain, UR5_WORLD[0])
+    # The frame is under test, not TRAC-IK's speed: a timeout a loaded machine cannot run out.
+    trac = TracIKReference(chain, UR5_WORLD[0], timeout_s=0.2)
     for q in chain.random_configurations(rng, 5):
         T = chain.forward(q)
         r = trac.solve(T, q + 0.05)  # near its answer: TRAC-IK converges within its timeout
