@@ -174,7 +174,8 @@ class LineController:
         while it is changed, and are sent to be emptied as soon as the first takes over again, so
         that each is empty when it is next needed), as low as :meth:`_can_release_at` accepts (``check``; see
         :meth:`_reachable_place`). A bin found full is sent for a change; with none ready, the arm
-        waits holding the object."""
+        waits holding the object. An object with no place in an empty bin (a cloud wider than any
+        of the pattern's places) is released over that bin's centre."""
         footprint = float(max(grasp.width_m, grasp.length_m))
         belt_top = self.cell.belt_top_z
         height = max(float(grasp.top_z_m) - belt_top, 0.0)
@@ -189,9 +190,13 @@ class LineController:
                 reachable = (lambda point, b=self.cell.bins[name]: self._can_release_at(point, b, hang, footprint)) \
                     if check else None
                 found = self._reachable_place(fill, footprint, height, hang, reachable, self.cell.bins[name].drop_point)
-                if found is None:
+                if found is None and fill.count:
                     self._change_bin(name)
                     continue
+                if found is None:  # no place even in an empty bin: it is wider, as seen, than the pattern's
+                    self.placed_in[name] = self.placed_in.get(name, 0) + 1
+                    self.log.bin_wait_s += waited * self.cell.time_step_s
+                    return np.asarray(self.cell.bins[name].drop_point, dtype=float), name
                 placement, point = found
                 fill.commit(placement, height)
                 if fill.plan(footprint, height) is None:  # the next one of this size would not fit

@@ -40,6 +40,9 @@ CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
 LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
 INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept (the planner refines it; the mean learns it)
+# A belt reading slower than this share of its speed stands (the encoder's noise aside): an object
+# upstream of the zone is not waited for (its arrival time would be the noise's).
+SLOW_BELT_SHARE = 0.1
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
 
 
@@ -121,7 +124,12 @@ class TrackingController(LineController):
                 continue
             T_belt = self.tracks.to_belt(Tg, float(clock.travel_at(t_guess)))
             along_now = belt.along(self.sync.pose_at(T_belt, clock, now)[:3, 3])
-            earliest = now if along_now >= -ZONE_BEHIND_M else now + (-ZONE_BEHIND_M - along_now) / max(speed, 1e-6)
+            if along_now >= -ZONE_BEHIND_M:
+                earliest = now
+            elif clock.speed_mps > SLOW_BELT_SHARE * belt.speed_mps:
+                earliest = now + (-ZONE_BEHIND_M - along_now) / clock.speed_mps
+            else:
+                continue  # upstream of the zone on a belt that stands: it comes no nearer
             plan = self.sync.intercept(q0, qd0, now, T_belt, clock, self._approach_height(track.grasp, Tg), q_above,
                                        earliest, via=lambda q1, q0=q0: self.motion.beside_belt(q0, q1))
             if plan is None:
