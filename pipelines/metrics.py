@@ -18,6 +18,7 @@ WALL_KEYS = ("wall_s", "cycle_s_wall", "mean_cycle_s_wall", "real_time_factor", 
              "calibration_wall_s", "video_wall_s",
              "rss_mb", "rss_start_mb", "rss_end_mb", "rss_growth_mb")  # the machine's, not the episode's
 WINDOW_S = 600.0  # placed rate per window of this much simulated time (by when the objects were fed)
+PACE_WARMUP = 2  # the first releases, left out of the release pace (episode_totals)
 
 
 @dataclass
@@ -143,7 +144,8 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
     entering the camera's view) to the last such placement (``span_s_sim``); release_pace_per_hour:
     the steady pace of those placements, one fewer than their count over the time from the first
     release to the last (``release_span_s_sim``): the rate at which the cell placed, free of the
-    first object's wait to be seen and picked."""
+    first object's wait to be seen and picked, counted from the PACE_WARMUP + 1-th release on (the
+    first releases carry the cell's start: an empty belt, no belt stops before them yet)."""
     placed = [p for p in picks if p.outcome == "placed"]
     correct = [p for p in placed if p.correct]
     cycles = [p.cycle_s_sim for p in picks if p.outcome in ("placed", "dropped") and np.isfinite(p.cycle_s_sim)]
@@ -156,7 +158,8 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         outcomes["not_reached"] = unhandled
     releases = [p.released_s_sim for p in correct if np.isfinite(p.released_s_sim)]
     span = max(releases) - first_seen_s if releases and first_seen_s is not None else float("nan")
-    release_span = max(releases) - min(releases) if len(releases) >= 2 else float("nan")
+    paced = sorted(releases)[PACE_WARMUP:] if len(releases) > PACE_WARMUP + 2 else sorted(releases)
+    release_span = paced[-1] - paced[0] if len(paced) >= 2 else float("nan")
     return {
         "objects": objects,
         "placed": len(placed),
@@ -172,8 +175,9 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         "mean_cycle_s_wall": float(np.mean(walls)) if walls else float("nan"),
         "picks_per_hour_sim": 3600.0 * len(correct) / span if span > 0 else float("nan"),
         "span_s_sim": span,
-        "release_pace_per_hour": 3600.0 * (len(releases) - 1) / release_span if release_span > 0 else float("nan"),
+        "release_pace_per_hour": 3600.0 * (len(paced) - 1) / release_span if release_span > 0 else float("nan"),
         "release_span_s_sim": release_span,
+        "release_paced": len(paced),
         "sim_s": sim_s,
         "wall_s": wall_s,
         "wall_s_per_pick": wall_s / max(len(picks), 1),
@@ -219,7 +223,7 @@ def merge(episodes: list[dict]) -> dict:
     wall = sum(e["wall_s"] for e in episodes)
     span = sum(e["span_s_sim"] or 0.0 for e in episodes)
     paced_episodes = [e for e in episodes if np.isfinite(e.get("release_span_s_sim") or float("nan"))]
-    paced = sum(e["placed_correct"] - 1 for e in paced_episodes)
+    paced = sum(e["release_paced"] - 1 for e in paced_episodes)
     release_span = sum(e["release_span_s_sim"] for e in paced_episodes)
     outcomes: dict[str, int] = {}
     failures: dict[str, int] = {}

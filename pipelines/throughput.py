@@ -5,7 +5,8 @@ hour: the belt's speed over the spacing). The objects come as an upstream line s
 (``belt.feed = "supply"``): on time whatever the belt does, queued at its entry while it stands,
 so a cell's own belt stops do not slow its arrivals. A rate is sustained when the share placed
 in the right bin is at least ``min_placed_rate`` and the cell placed at the arrival rate: its
-release pace (placements per hour from the first release to the last) at least PACE_SHARE of it.
+release pace (placements per hour after the first ones, which carry its start: metrics.py) at
+least PACE_SHARE of it.
 The sweep of a mode stops after FAILURES_TO_STOP rates in a row that are not sustained (one
 failure can be a single dropped object, not the cell's limit). The highest sustained rate is the
 mode's sustainable arrival rate, and its release pace the sustained throughput. A PNG plots
@@ -21,8 +22,8 @@ from pipelines.scenario import BELT_MODES, Scenario
 
 DEFAULT_RATES_PER_H = (400, 600, 800, 1000, 1100, 1200, 1300, 1400, 1500, 1600, 1800, 2000)
 MIN_PLACED_RATE = 0.99
-# A cell that keeps up places at the arrival rate; over a short episode the first and last release
-# times jitter by up to a cycle, so the pace may read up to this much below it (20 objects: 2 %).
+# A cell that keeps up places at the arrival rate; over a short episode the release times jitter
+# by part of a cycle, so the pace may read up to this much below it (20 objects: 2 %).
 PACE_SHARE = 0.98
 FAILURES_TO_STOP = 2
 
