@@ -159,7 +159,7 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
     releases = [p.released_s_sim for p in correct if np.isfinite(p.released_s_sim)]
     span = max(releases) - first_seen_s if releases and first_seen_s is not None else float("nan")
     paced = sorted(releases)[PACE_WARMUP:] if len(releases) > PACE_WARMUP + 2 else sorted(releases)
-    release_span = paced[-1] - paced[0] if len(paced) >= 2 else float("nan")
+    release_span = paced[-1] - paced[0] if len(paced) >= 2 else None  # None, not NaN: JSON null, comparable
     return {
         "objects": objects,
         "placed": len(placed),
@@ -175,7 +175,7 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         "mean_cycle_s_wall": float(np.mean(walls)) if walls else float("nan"),
         "picks_per_hour_sim": 3600.0 * len(correct) / span if span > 0 else float("nan"),
         "span_s_sim": span,
-        "release_pace_per_hour": 3600.0 * (len(paced) - 1) / release_span if release_span > 0 else float("nan"),
+        "release_pace_per_hour": 3600.0 * (len(paced) - 1) / release_span if release_span else None,
         "release_span_s_sim": release_span,
         "release_paced": len(paced),
         "sim_s": sim_s,
@@ -222,7 +222,7 @@ def merge(episodes: list[dict]) -> dict:
     picks = sum(len(e["picks"]) for e in episodes)
     wall = sum(e["wall_s"] for e in episodes)
     span = sum(e["span_s_sim"] or 0.0 for e in episodes)
-    paced_episodes = [e for e in episodes if np.isfinite(e.get("release_span_s_sim") or float("nan"))]
+    paced_episodes = [e for e in episodes if e.get("release_span_s_sim")]
     paced = sum(e["release_paced"] - 1 for e in paced_episodes)
     release_span = sum(e["release_span_s_sim"] for e in paced_episodes)
     outcomes: dict[str, int] = {}
@@ -251,7 +251,7 @@ def merge(episodes: list[dict]) -> dict:
         "feed_late_s_max": max((e.get("feed_late_s_max", 0.0) for e in episodes), default=0.0),
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
         "picks_per_hour_sim": 3600.0 * correct / span if span > 0 else float("nan"),
-        "release_pace_per_hour": 3600.0 * paced / release_span if release_span > 0 else float("nan"),
+        "release_pace_per_hour": 3600.0 * paced / release_span if release_span > 0 else None,
         "wall_s": wall,
         "wall_s_per_pick": wall / max(picks, 1),
         "real_time_factor": sum(e["sim_s"] for e in episodes) / wall if wall > 0 else float("nan"),
