@@ -158,7 +158,8 @@ def episode_totals(picks: list[PickRecord], objects: int, sim_s: float, wall_s: 
         outcomes["not_reached"] = unhandled
     releases = [p.released_s_sim for p in correct if np.isfinite(p.released_s_sim)]
     span = max(releases) - first_seen_s if releases and first_seen_s is not None else float("nan")
-    paced = sorted(releases)[PACE_WARMUP:] if len(releases) > PACE_WARMUP + 2 else sorted(releases)
+    ordered = sorted(releases)
+    paced = ordered[PACE_WARMUP:] if len(ordered) > PACE_WARMUP + 2 else ordered
     release_span = paced[-1] - paced[0] if len(paced) >= 2 else None  # None, not NaN: JSON null, comparable
     return {
         "objects": objects,

@@ -75,8 +75,7 @@ class TrackingController(LineController):
             cell.belt_start()  # nothing left to catch up with
         if plan is None:
             if not self.at_home:
-                self._move_rest(cell.home_q)
-                self.at_home, self.arm_in_view = True, False
+                self._go_home()
             cell.wait(IDLE_STEPS)
             return
         self._pick(*plan)
@@ -85,6 +84,11 @@ class TrackingController(LineController):
         """The commanded joint state (what the next motion starts from)."""
         arm = self.cell.arm
         return arm.target.copy(), arm.target_velocity.copy()
+
+    def _go_home(self) -> None:
+        """To the home pose, out of the camera's view."""
+        self._move_rest(self.cell.home_q)
+        self.at_home, self.arm_in_view = True, False
 
     def _move_rest(self, q_goal) -> None:
         q, qd = self._state()
@@ -206,8 +210,7 @@ class TrackingController(LineController):
             track.retry_after = track.detections + 1  # not where it was seen: wait for a new sighting
             self._abandon(att, start_wall, phases, release=False)
             if track.state == "open":  # out of the camera's view at once, so the next frame can show it
-                self._move_rest(cell.home_q)
-                self.at_home, self.arm_in_view = True, False
+                self._go_home()
             return
         track.state = "done"
         self.tracks.doubt_neighbours(track)
