@@ -1,9 +1,10 @@
 """Top-down parallel-jaw grasps from an object's point cloud in the robot base frame (pure numpy).
 
 The approach axis is the TCP's z axis pointing down (-z of the base), the jaws close along the
-TCP's y axis, set across the object's narrow horizontal side. The grasp point is the middle of
-the extent of the object's top surface in x, y: the camera sees every object's top face whole, whereas the
-centroid of all visible points is pulled towards the camera by the sides it happens to see.
+TCP's y axis, set across the object's narrow horizontal side (its direction of least extent). The
+grasp point is the middle of the extent of the object's top surface in x, y: the camera sees every
+object's top face whole, whereas the centroid of all visible points is pulled towards the camera
+by the sides it happens to see.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ TOP_BAND_M = 0.005  # points within this of the highest point form the top surfa
 EXTENT_PERCENTILE = 1.0  # extents from the 1st-99th percentiles, robust to stray points
 SUPPORT_BAND_M = 0.005  # points this close to the lowest one belong to the support (belt), not the object
 MIN_POINTS = 10
+AXIS_STEP_DEG = 2.0  # jaw directions tried for the narrowest extent
+AXIS_PCA_SLACK = 0.02  # PCA's minor axis kept while its extent is within this share of the narrowest
 
 
 @dataclass(frozen=True)
@@ -34,10 +37,34 @@ def principal_axes_xy(points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit major and minor axes (2,) of a horizontal point set (PCA)."""
     centred = points_xy - points_xy.mean(axis=0)
     w, V = np.linalg.eigh(centred.T @ centred)
-    major = V[:, 1]
-    if major[0] < 0 or (major[0] == 0 and major[1] < 0):  # a canonical sign, so yaw is repeatable
+    return _canonical(V[:, 1])
+
+
+def _canonical(major: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(major, minor) with a canonical sign of ``major``, so a yaw is repeatable."""
+    if major[0] < 0 or (major[0] == 0 and major[1] < 0):
         major = -major
     return major, np.array([-major[1], major[0]])
+
+
+def narrowest_axes_xy(points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit major and minor axes (2,) of a horizontal point set, the minor one the direction of
+    least extent (1st-99th percentile, over AXIS_STEP_DEG steps), so the jaws close across the
+    narrow side even where the footprint is about square: PCA's axes are arbitrary there, and
+    across a square's diagonal the jaws open 41 % wider (measured: 114-117 mm across a 92 mm
+    lego brick, which slipped from the fingers). An elongated footprint keeps PCA's axes, which
+    are smoother than the sampled ones, when they are within one step of as narrow."""
+    pts = np.asarray(points_xy, dtype=float)
+    angles = np.radians(np.arange(0.0, 180.0, AXIS_STEP_DEG))
+    directions = np.column_stack([np.cos(angles), np.sin(angles)])
+    lo, hi = np.percentile(pts @ directions.T, [EXTENT_PERCENTILE, 100.0 - EXTENT_PERCENTILE], axis=0)
+    extents = hi - lo
+    major, minor = principal_axes_xy(pts)
+    lo_pca, hi_pca = np.percentile(pts @ minor, [EXTENT_PERCENTILE, 100.0 - EXTENT_PERCENTILE])
+    if hi_pca - lo_pca <= extents.min() * (1.0 + AXIS_PCA_SLACK):
+        return major, minor
+    minor = directions[int(np.argmin(extents))]
+    return _canonical(np.array([minor[1], -minor[0]]))
 
 
 def top_down_grasp(points_base, grip_depth_m: float = 0.03, min_clearance_m: float = 0.005) -> GraspPose:
@@ -63,7 +90,7 @@ def top_down_grasp(points_base, grip_depth_m: float = 0.03, min_clearance_m: flo
     body = pts[pts[:, 2] > bottom_z + SUPPORT_BAND_M]
     if len(body) < MIN_POINTS:
         body = pts
-    major, minor = principal_axes_xy(body[:, :2])
+    major, minor = narrowest_axes_xy(body[:, :2])
     # The middle of the top surface's extent: unbiased by the edge of a side face in the band,
     # unlike its mean.
     centre_xy = np.zeros(2)

@@ -417,14 +417,20 @@ class BeltLine(World):
                     best, best_d = body, d
             return best
 
-    def true_class(self, body: int) -> str:
+    def _spawned(self, body: int):
         with self.truth():
             obj = self.objects.get(body)
-        return obj.class_name if obj is not None else next((o.class_name for o in self.spawned if o.body == body), "")
+        return obj if obj is not None else next((o for o in reversed(self.spawned) if o.body == body), None)
+
+    def true_class(self, body: int) -> str:
+        obj = self._spawned(body)
+        return obj.class_name if obj is not None else ""
 
     def record(self, index: int, body: int, **fields) -> PickRecord:
-        """A row for ``body`` with its true class."""
+        """A row for ``body`` with its true class and model."""
+        obj = self._spawned(body)
         return PickRecord(index=index, body=body, true_class=self.true_class(body),
+                          model=(obj.model or "") if obj is not None else "",
                           fed_s_sim=self.fed_s.get(self.serial(body), float("nan")), **fields)
 
     def grasp_error_m(self, body: int, T_base_tcp: np.ndarray) -> float:

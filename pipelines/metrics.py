@@ -25,7 +25,8 @@ PACE_WARMUP = 2  # the first releases, left out of the release pace (episode_tot
 class PickRecord:
     """One object handled (or not).
 
-    body/true_class: the simulator's ground truth (evaluation only); class_name/score: what the
+    body/true_class/model: the simulator's ground truth (evaluation only; model: the name of the
+    file model it was built from, "" for a built-in class); class_name/score: what the
     detector said; outcome: "placed" (in the bin of ``placed_bin``), "dropped" (released
     outside every bin), "grasp_failed" (every attempt), "unreachable" (IK or motion), "not_detected",
     "missed" (passed the pick zone unhandled); correct: placed in the bin of its true class.
@@ -34,6 +35,7 @@ class PickRecord:
     index: int
     body: int
     true_class: str
+    model: str = ""
     class_name: str = ""
     score: float = float("nan")
     outcome: str = "missed"

@@ -69,3 +69,15 @@ def test_belt_points_around_the_object_change_neither_axes_nor_extents(rng):
     local_y = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
     assert abs(abs(g.T_base_tcp[:3, 1] @ local_y) - 1.0) < 1e-3
     assert g.T_base_tcp[2, 3] >= 0.80 + 0.005  # the fingertip clamp still sees the belt
+
+
+@pytest.mark.parametrize("side", [False, True])
+@pytest.mark.parametrize("yaw", [0.2, 0.6, 0.785, 1.3])
+def test_jaws_close_across_a_square_footprint_not_its_diagonal(rng, yaw, side):
+    """A square top (a lego brick seen from above) has no principal axes: the jaws still close
+    across a side, at the side's width, never across a corner-to-corner span."""
+    pts = _box_surface(rng, np.array([1.0, 0.2, 0.83]), (0.092, 0.092, 0.066), yaw=yaw, visible_side=side)
+    g = top_down_grasp(pts)
+    assert g.width_m == pytest.approx(0.092, abs=4e-3)
+    edge = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    assert min(abs(g.T_base_tcp[:3, 1] @ edge), abs(np.cross(g.T_base_tcp[:3, 1], edge)[2])) < np.sin(np.radians(4))
