@@ -21,6 +21,13 @@ CARRY_DIP_M = 0.02  # a carry may lower the TCP this much below the lift while o
 # faster pass lowers the object more before it is clear.
 CLEAR_SPEED_SHARE = 1.5
 HIGH_CHECK_STRIDE = 4  # a path's TCP height over the belt checked every this many samples
+# A joint-space move between the bins and the belt is not straight in space: swinging from a low,
+# far drop towards the belt, the forearm can sweep into the belt's frame and stay pinned there
+# (seen: an arm blocked against the belt for the rest of an episode, every grasp then empty).
+# Every move the tracking cycle plans is checked against the static scenery at this interval,
+# with this margin.
+SCENERY_CHECK_S = 0.05
+SCENERY_MARGIN_M = 0.01
 
 
 class CarryMotion:
@@ -48,8 +55,26 @@ class CarryMotion:
         min_z = chain.forward(q)[2, 3] - CARRY_DIP_M
         if not (self.stays_high(first, min_z) and self.stays_high(second, min_z)):
             return None
-        return JointPath(np.vstack([first.positions, second.positions]),
+        path = JointPath(np.vstack([first.positions, second.positions]),
                          np.vstack([first.velocities, second.velocities]), dt)
+        return None if self.collides(path) else path
+
+    def collides(self, path) -> bool:
+        """Whether ``path`` brings the arm within SCENERY_MARGIN_M of the static scenery (sampled
+        every SCENERY_CHECK_S, and its end)."""
+        stride = max(1, int(round(SCENERY_CHECK_S / self.cell.time_step_s)))
+        samples = path.positions[stride::stride]
+        if len(path.positions):
+            samples = np.vstack([samples, path.positions[-1:]])
+        return self.cell.path_collides(samples, SCENERY_MARGIN_M)
+
+    @staticmethod
+    def reshaped(q_from, q_to):
+        """A waypoint at rest for a move that must not sweep low: ``q_to``'s arm shape (axes 2-6)
+        taken on first where the arm is, then axis 1 alone turns to ``q_to``."""
+        q = np.array(q_to, dtype=float)
+        q[0] = q_from[0]
+        return q, np.zeros_like(q)
 
     def beside_belt(self, q_from, q_to):
         """A waypoint for moves onto the belt from off it: ``q_to`` with axis 1 turned back towards

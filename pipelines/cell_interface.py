@@ -203,3 +203,8 @@ class CellInterface:
     def arm_clearance(self, q) -> float:
         """Smallest distance [m] from the arm at ``q`` to the static scenery (belt, bins, floor)."""
         return self._line.arm_clearance(q)
+
+    def path_collides(self, configurations, margin_m: float) -> bool:
+        """Whether any of the arm's configurations (N, 6) comes within ``margin_m`` [m] of the
+        static scenery (belt, bins, floor)."""
+        return self._line.first_collision(configurations, margin_m) >= 0

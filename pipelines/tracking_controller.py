@@ -27,6 +27,7 @@ import numpy as np
 
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
+from app.sim.trajectory import JointPath
 from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
 from pipelines.carry_motion import CARRY_DIP_M
 from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
@@ -91,9 +92,18 @@ class TrackingController(LineController):
         self.at_home, self.arm_in_view = True, False
 
     def _move_rest(self, q_goal) -> None:
+        """To rest at ``q_goal``: one jerk-limited move, or, where that sweeps into the scenery,
+        two (the goal's arm shape taken on first, then axis 1 alone)."""
         q, qd = self._state()
+        dt = self.cell.time_step_s
         try:
-            path = state_to_state(q, qd, q_goal, np.zeros_like(q), self.limits, self.cell.time_step_s)
+            path = state_to_state(q, qd, q_goal, np.zeros_like(q), self.limits, dt)
+            if self.motion.collides(path):
+                q_via = self.motion.reshaped(q, q_goal)[0]
+                first = state_to_state(q, qd, q_via, np.zeros_like(q), self.limits, dt)
+                second = state_to_state(q_via, np.zeros_like(q), q_goal, np.zeros_like(q), self.limits, dt)
+                path = JointPath(np.vstack([first.positions, second.positions]),
+                                 np.vstack([first.velocities, second.velocities]), dt)
         except MotionPlanningError:
             self.cell.arm.move_joints(q_goal, settle=False)
             return
@@ -134,8 +144,15 @@ class TrackingController(LineController):
                 earliest = now + (-ZONE_BEHIND_M - along_now) / clock.speed_mps
             else:
                 continue  # upstream of the zone on a belt that stands: it comes no nearer
-            plan = self.sync.intercept(q0, qd0, now, T_belt, clock, self._approach_height(track.grasp, Tg), q_above,
-                                       earliest, via=lambda q1, q0=q0: self.motion.beside_belt(q0, q1))
+            height = self._approach_height(track.grasp, Tg)
+            plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest,
+                                       via=lambda q1, q0=q0: self.motion.beside_belt(q0, q1))
+            if plan is not None and self.motion.collides(plan[0]):
+                # Through the target's arm shape instead (carry_motion.SCENERY_CHECK_S).
+                plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest,
+                                           via=lambda q1, q0=q0: self.motion.reshaped(q0, q1))
+                if plan is not None and self.motion.collides(plan[0]):
+                    plan = None
             if plan is None:
                 continue
             path, t_arrive, q1 = plan

@@ -111,3 +111,36 @@ def test_the_jerk_limited_carry_stays_within_speed_and_acceleration_and_keeps_th
     # The quintic carry path reaches the same drop with a speed bound alone: its accelerations are larger.
     quintic = planner.carry_path(lifted.q, q_drop)
     assert np.max(np.abs(np.diff(quintic.velocities, axis=0) / dt)) > np.max(np.abs(acceleration))
+
+
+def test_a_move_that_sweeps_the_forearm_into_the_belt_is_found_and_the_reshaped_one_is_clear(cell):
+    """From a low, far drop to an intercept above the belt, the straight joint-space move swings
+    the forearm into the belt's frame (an arm was pinned there for the rest of an episode); the
+    check finds it, the move through the target's arm shape clears it, and the arm is left as
+    it was."""
+    from app.sim.online_trajectory import axis_limits, state_to_state
+    from app.sim.trajectory import JointPath
+    from pipelines.carry_motion import CarryMotion
+
+    planner, world = cell
+    c = world.arm.config
+    limits = axis_limits(world.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
+    motion = CarryMotion(planner.cell, limits)
+    q_drop = np.array([-1.83, 1.5, 0.66, 1.02, 1.16, -3.03])  # low over a bin behind the arm
+    q_above = np.array([0.3, 0.62, -0.98, 2.47, 0.14, -0.54])  # above the belt at the pick zone
+    q_pinned = np.array([-1.21, 1.33, -0.67, 1.77, 0.96, -0.01])  # where that arm was held by the belt
+    assert world.arm_clearance(q_drop) > 0.03 and world.arm_clearance(q_above) > 0.03
+    assert world.arm_clearance(q_pinned) < 0.0
+    world.arm.reset(q_drop)
+    dt = world.config.time_step_s
+    direct = state_to_state(q_drop, np.zeros(6), q_above, np.zeros(6), limits, dt)
+    assert motion.collides(direct)
+    q_via, qd_via = motion.reshaped(q_drop, q_above)
+    first = state_to_state(q_drop, np.zeros(6), q_via, qd_via, limits, dt)
+    second = state_to_state(q_via, qd_via, q_above, np.zeros(6), limits, dt)
+    around = JointPath(np.vstack([first.positions, second.positions]),
+                       np.vstack([first.velocities, second.velocities]), dt)
+    assert not motion.collides(around)
+    np.testing.assert_array_equal(world.arm.q(), q_drop)  # the checks moved the arm only to look
+    assert world.first_collision(np.vstack([q_drop, q_above, q_pinned, q_drop]), 0.01) == 2
+    np.testing.assert_array_equal(world.arm.q(), q_drop)

@@ -232,6 +232,26 @@ class World:
         q0, q1 = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
         return min(self.arm_clearance(q0 + s * (q1 - q0)) for s in np.linspace(0.0, 1.0, samples))
 
+    def first_collision(self, configurations, margin_m: float) -> int:
+        """Index of the first configuration (rows of (N, 6)) that brings the arm's links from link2
+        on within ``margin_m`` of the static scenery, -1 when none does; checked by placing the arm
+        kinematically, then restoring it, speeds included (as :meth:`arm_clearance`)."""
+        saved, speeds = self.arm.q(), self.arm.qd()
+        moving = set(range(self.arm.joints[1], self.sim.p.getNumJoints(self.robot, physicsClientId=self.sim.id)))
+        found = -1
+        try:
+            for k, q in enumerate(np.asarray(configurations, dtype=float)):
+                self.sim.set_joint_positions(self.robot, self.arm.joints, q)
+                if any(c[3] in moving for body in self.static_bodies
+                       for c in self.sim.p.getClosestPoints(self.robot, body, distance=margin_m,
+                                                            physicsClientId=self.sim.id)):
+                    found = k
+                    break
+        finally:
+            self.sim.set_joint_positions(self.robot, self.arm.joints, saved, speeds)
+            self.arm.command(self.arm.target, self.arm.target_velocity)
+        return found
+
     def arm_clearance(self, q) -> float:
         """Smallest distance [m] between the arm's links from link2 on (link1 turns in place on
         the pedestal) and the static scenery at ``q``, found by placing the arm there
