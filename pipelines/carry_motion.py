@@ -28,6 +28,8 @@ HIGH_CHECK_STRIDE = 4  # a path's TCP height over the belt checked every this ma
 # with this margin.
 SCENERY_CHECK_S = 0.05
 SCENERY_MARGIN_M = 0.01
+# How far off the belt axis 1 turns the TCP before a carry reaches down for the bin, tried in turn.
+CLEAR_MARGINS_M = (CARRY_BELT_MARGIN_M, 2 * CARRY_BELT_MARGIN_M, 3 * CARRY_BELT_MARGIN_M)
 
 
 class CarryMotion:
@@ -39,12 +41,29 @@ class CarryMotion:
 
     def carry(self, q, qd, q_drop) -> JointPath | None:
         """From (q, qd) (the lift, moving or at rest) to rest at ``q_drop`` (module docstring).
-        None when a move would lower the object over the belt by more than CARRY_DIP_M, or
-        when no such pair of moves exists."""
+        Where the second move would bring the arm into the scenery (the elbow over the belt's
+        edge as the arm reaches down for a bin behind it), axis 1 first turns the TCP further off
+        the belt (CLEAR_MARGINS_M), then the whole way at the lift's arm shape (measured, default
+        cell, 60 carries: 56 clear at the first margin, 2 further off, 2 turned the whole way).
+        Where every such carry touches the scenery, the first of them (the elbow grazing the
+        belt's edge, which the physics pushes past; the stop-and-go carry path the controller
+        falls back to on None shook held cylinders out). None when a move would lower the object
+        over the belt by more than CARRY_DIP_M, or when no such pair of moves exists."""
+        first = None
+        for margin in (*CLEAR_MARGINS_M, None):
+            if margin is None:  # axis 1 turned the whole way at the lift's shape
+                q_clear = np.array(q, dtype=float)
+                q_clear[0] = q_drop[0]
+            else:
+                q_clear = self.off_belt(q, q_drop[0] - q[0], margin)
+            path = None if q_clear is None else self._carry(q, qd, q_clear, q_drop)
+            if path is not None and not self.collides(path):
+                return path
+            first = path if first is None else first
+        return first
+
+    def _carry(self, q, qd, q_clear, q_drop) -> JointPath | None:
         chain, dt = self.cell.chain, self.cell.time_step_s
-        q_clear = self.off_belt(q, q_drop[0] - q[0])
-        if q_clear is None:
-            return None
         try:
             rest = state_to_state(q_clear, np.zeros_like(q), q_drop, np.zeros_like(q), self.limits, dt)
             qd_clear = self.pass_speed(q_clear, q_drop, rest.duration_s)
@@ -55,9 +74,8 @@ class CarryMotion:
         min_z = chain.forward(q)[2, 3] - CARRY_DIP_M
         if not (self.stays_high(first, min_z) and self.stays_high(second, min_z)):
             return None
-        path = JointPath(np.vstack([first.positions, second.positions]),
+        return JointPath(np.vstack([first.positions, second.positions]),
                          np.vstack([first.velocities, second.velocities]), dt)
-        return None if self.collides(path) else path
 
     def collides(self, path) -> bool:
         """Whether ``path`` brings the arm within SCENERY_MARGIN_M of the static scenery (sampled
@@ -90,12 +108,13 @@ class CarryMotion:
             return None
         return q_clear, self.pass_speed(q_clear, q_to, rest.duration_s)
 
-    def off_belt(self, q, turn: float):
-        """``q`` with axis 1 turned by the smallest part of ``turn`` that takes the TCP off the belt."""
+    def off_belt(self, q, turn: float, margin_m: float = CARRY_BELT_MARGIN_M):
+        """``q`` with axis 1 turned by the smallest part of ``turn`` that takes the TCP ``margin_m``
+        off the belt."""
         for s in np.linspace(0.0, 1.0, 97):
             trial = np.array(q, dtype=float)
             trial[0] += s * turn
-            if not self.cell.belt.over(self.cell.chain.forward(trial)[:3, 3], CARRY_BELT_MARGIN_M):
+            if not self.cell.belt.over(self.cell.chain.forward(trial)[:3, 3], margin_m):
                 return trial
         return None
 

@@ -144,3 +144,25 @@ def test_a_move_that_sweeps_the_forearm_into_the_belt_is_found_and_the_reshaped_
     np.testing.assert_array_equal(world.arm.q(), q_drop)  # the checks moved the arm only to look
     assert world.first_collision(np.vstack([q_drop, q_above, q_pinned, q_drop]), 0.01) == 2
     np.testing.assert_array_equal(world.arm.q(), q_drop)
+
+
+def test_a_carry_whose_elbow_would_graze_the_belt_turns_further_off_it_first(cell):
+    """A lift at the pick zone to a bin behind the arm: turned just off the belt, the reach down
+    for the bin brings the elbow over the belt's edge; the carry turns further first and stays
+    clear, still ending at rest at the drop."""
+    from app.sim.online_trajectory import axis_limits
+    from pipelines.carry_motion import CARRY_BELT_MARGIN_M, CarryMotion
+
+    planner, world = cell
+    c = world.arm.config
+    limits = axis_limits(world.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
+    motion = CarryMotion(planner.cell, limits)
+    q_lift = np.array([0.3, 0.68, -0.92, 2.2, 0.92, -0.42])
+    q_drop = np.array([-1.9, 1.22, -0.68, 2.42, 1.3, -0.96])
+    assert world.conveyor.over(world.chain.forward(q_lift)[:3, 3])
+    near = motion._carry(q_lift, np.zeros(6), motion.off_belt(q_lift, q_drop[0] - q_lift[0], CARRY_BELT_MARGIN_M),
+                         q_drop)
+    assert near is not None and motion.collides(near)
+    path = motion.carry(q_lift, np.zeros(6), q_drop)
+    assert path is not None and not motion.collides(path)
+    np.testing.assert_allclose(path.positions[-1], q_drop, atol=1e-6)
