@@ -24,6 +24,9 @@ SCENE_VOXEL_M = 0.01
 NORMAL_RADIUS_M = 0.015
 NORMAL_MAX_NEIGHBOURS = 20
 BENCH_CLASSES = ("box", "cylinder", "duck", "mug", "lego")
+# The cell plans no grasp narrower than this: measured on household and unseen episodes, the
+# antipodal grasps under 15 mm (a mug's wall pinched, a sliver of a partial view) held 8 of 23.
+CELL_MIN_WIDTH_M = 0.015
 SETTLE_STEPS = 120  # objects dropped onto the (stopped) belt come to rest within 0.5 s
 
 

@@ -110,12 +110,13 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
     """``obj`` with its grasps planned on its cloud, the others' clouds as the scene."""
     import dataclasses
 
-    from pipelines.grasp_planner import ranked_grasps
+    from pipelines.grasp_planner import CELL_MIN_WIDTH_M, ranked_grasps
 
     scene = [o.points_base for o in others if o is not obj]
     candidates = ranked_grasps(obj.points_base, np.asarray(T_base_cam)[:3, 3],
                                rng if rng is not None else np.random.default_rng(0),
-                               scene_points_base=np.concatenate(scene) if scene else None, support_z_m=support_z_m)
+                               scene_points_base=np.concatenate(scene) if scene else None, support_z_m=support_z_m,
+                               min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
     planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family) for c in candidates)
     return dataclasses.replace(obj, planned=planned)
