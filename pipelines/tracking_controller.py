@@ -17,6 +17,10 @@ Each cycle, from wherever the arm is (at a bin after a release, or waiting at ho
 6. **Carry**: a Ruckig move from the moving lift to rest over the bin of the detected class
    (kept high while over the belt, else through a stop and the carry path of the stop-and-go
    cycle); release; no return home while there is a next object to intercept.
+
+Every move is checked against the static scenery before it runs (pipelines/carry_motion.py);
+should the joint readings still fall far behind the command (the arm held), the arm is freed by a
+move home from where it stands (``arm_freed`` in the metrics).
 """
 
 from __future__ import annotations
@@ -44,6 +48,10 @@ INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept (the planner
 # A belt reading slower than this share of its speed stands (the encoder's noise aside): an object
 # upstream of the zone is not waited for (its arrival time would be the noise's).
 SLOW_BELT_SHARE = 0.1
+# Joint readings this far from the command [rad] between moves: something holds the arm (its
+# links caught on the scenery); it is freed by a move home from where it stands.
+BLOCKED_RAD = 0.3
+FREE_STEP_RAD = 0.4
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
 
 
@@ -66,6 +74,7 @@ class TrackingController(LineController):
     # -- the loop -----------------------------------------------------------------------------
     def act(self) -> None:
         cell = self.cell
+        self.free_if_blocked()
         if not self.arm_in_view and (self.view_changed
                                      or cell.encoder.read()[0] - self.frame_travel_m >= FRAME_TRAVEL_M):
             self.frame_travel_m, self.view_changed = self.observe(), False
@@ -85,6 +94,24 @@ class TrackingController(LineController):
         """The commanded joint state (what the next motion starts from)."""
         arm = self.cell.arm
         return arm.target.copy(), arm.target_velocity.copy()
+
+    def free_if_blocked(self) -> bool:
+        """When the arm's joint readings lie more than BLOCKED_RAD from its command, take the
+        readings as the command, back out along the axis move (one of axes 1-3, FREE_STEP_RAD
+        either way) that leaves the most clearance from the scenery, and go home from there;
+        whether it did."""
+        arm = self.cell.arm
+        q = arm.q()
+        if np.max(np.abs(q - arm.target)) <= BLOCKED_RAD:
+            return False
+        self.log.arm_freed += 1
+        arm.command(q, np.zeros_like(q))
+        ways = [q + sign * FREE_STEP_RAD * np.eye(len(q))[axis] for axis in range(3) for sign in (-1.0, 1.0)]
+        clearance = [self.cell.arm_clearance(w) for w in ways]
+        if max(clearance) > 0.0:
+            self._move_rest(ways[int(np.argmax(clearance))])
+        self._go_home()
+        return True
 
     def _go_home(self) -> None:
         """To the home pose, out of the camera's view."""

@@ -111,3 +111,31 @@ def test_a_rate_is_sustained_only_when_the_cell_places_at_its_pace():
     assert not sustained({**point, "release_pace_per_hour": PACE_SHARE * 1200.0 - 1.0}, 0.99)  # falls behind
     assert not sustained({**point, "placed_rate": 0.98}, 0.99)  # keeps pace, loses objects
     assert not sustained({**point, "release_pace_per_hour": None}, 0.99)  # fewer than two placed
+
+
+def test_an_arm_held_by_the_belt_is_freed_and_goes_home(tmp_path):
+    """A joint-space move from a low drop behind the arm, run unchecked, pins the forearm against
+    the belt's frame (the readings stay 1.5 rad off the command); the controller sees it in the
+    joint readings, counts it and brings the arm home from where it stands."""
+    from types import SimpleNamespace
+
+    from pipelines.cell_interface import CellInterface, Encoder
+    from pipelines.tracking_controller import BLOCKED_RAD, TrackingController
+
+    scenario = load_scenario("household").replace(detector="oracle").with_objects(1)
+    with belt_line.BeltLine(scenario.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
+        cell = CellInterface(line, None, np.eye(4), Encoder(line, 0.0, np.random.default_rng(0)))
+        log = SimpleNamespace(phase="", overlay=[], attempts=[], arm_freed=0)
+        controller = TrackingController(scenario, cell, log)
+        assert not controller.free_if_blocked()  # at home, as commanded
+        q_drop = np.array([-1.83, 1.5, 0.66, 1.02, 1.16, -3.03])
+        q_above = np.array([0.3, 0.62, -0.98, 2.47, 0.14, -0.54])
+        line.arm.reset(q_drop)
+        cell.arm.follow(state_to_state(q_drop, np.zeros(6), q_above, np.zeros(6), controller.limits,
+                                       line.config.time_step_s), settle=False)
+        line.step(60)
+        assert np.max(np.abs(cell.arm.q() - cell.arm.target)) > BLOCKED_RAD  # held by the belt
+        assert controller.free_if_blocked() and log.arm_freed == 1
+        line.step(120)
+        np.testing.assert_allclose(cell.arm.q(), cell.home_q, atol=0.02)
+        assert line.arm_clearance(cell.arm.q()) > 0.0
