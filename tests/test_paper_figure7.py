@@ -20,9 +20,15 @@ def test_a_1e16_change_of_eq48_moves_the_proposed_method(irb):
     methods = {"proposed": METHODS["proposed"]}
     a = to_tolerance(irb, eq48_target(), methods)["proposed"]
     b = to_tolerance(irb, eq48_target_sqrt_half(), methods)["proposed"]
-    assert a["success"] and b["success"]
-    assert a["iterations"] != b["iterations"]
-    assert count_branches([np.array(a["q"]), np.array(b["q"])]) == 2
+    # The last bits decide the path, and so does the machine's LAPACK (its kernels differ by CPU):
+    # on one machine both targets converge, in different counts to different branches; on another
+    # the second does not converge within the budget. The path moves either way.
+    assert a["success"]
+    assert (a["success"], a["iterations"]) != (b["success"], b["iterations"])
+    rng = np.random.default_rng(0)
+    runs = [to_tolerance(irb, perturbed_target(eq48_target(), 1e-16, rng), methods)["proposed"] for _ in range(8)]
+    assert len({r["iterations"] for r in runs}) >= 3
+    assert count_branches([np.array(r["q"]) for r in runs if r["success"]]) >= 2
 
 
 def test_perturbed_targets_spread_the_iteration_count(irb):
