@@ -50,10 +50,10 @@ def _canonical(major: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def narrowest_axes_xy(points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit major and minor axes (2,) of a horizontal point set, the minor one the direction of
     least extent (1st-99th percentile, over AXIS_STEP_DEG steps), so the jaws close across the
-    narrow side even where the footprint is about square: PCA's axes are arbitrary there, and
-    across a square's diagonal the jaws open 41 % wider (measured: 114-117 mm across a 92 mm
-    lego brick, which slipped from the fingers). An elongated footprint keeps PCA's axes, which
-    are smoother than the sampled ones, when they are within one step of as narrow."""
+    narrow side even where the footprint is about square: PCA's axes are arbitrary there
+    (measured: jaws set 114-117 mm wide on lego bricks 92 mm square, which slipped from the
+    fingers; 82-87 mm with these axes, and held). PCA's axes, smoother than the sampled ones, are
+    kept while their extent is within AXIS_PCA_SLACK of the narrowest."""
     pts = np.asarray(points_xy, dtype=float)
     angles = np.radians(np.arange(0.0, 180.0, AXIS_STEP_DEG))
     directions = np.column_stack([np.cos(angles), np.sin(angles)])

@@ -429,7 +429,7 @@ class BeltLine(World):
     def record(self, index: int, body: int, **fields) -> PickRecord:
         """A row for ``body`` with its true class and model."""
         obj = self._spawned(body)
-        return PickRecord(index=index, body=body, true_class=self.true_class(body),
+        return PickRecord(index=index, body=body, true_class=obj.class_name if obj is not None else "",
                           model=(obj.model or "") if obj is not None else "",
                           fed_s_sim=self.fed_s.get(self.serial(body), float("nan")), **fields)
 

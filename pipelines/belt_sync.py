@@ -150,6 +150,5 @@ class BeltSync:
         steps = int(round((t_arrive - now_s) / self.dt_s)) - (0 if first is None else first.steps)
         if steps > last.steps:  # early: stretch the last move to arrive exactly on time
             last = state_to_state(*start, q1, qd1, self.limits, self.dt_s, min_duration_s=steps * self.dt_s)
-        path = last if first is None else JointPath(np.vstack([first.positions, last.positions]),
-                                                     np.vstack([first.velocities, last.velocities]), self.dt_s)
+        path = last if first is None else first.then(last)
         return path, now_s + path.duration_s, q1

@@ -74,8 +74,7 @@ class CarryMotion:
         min_z = chain.forward(q)[2, 3] - CARRY_DIP_M
         if not (self.stays_high(first, min_z) and self.stays_high(second, min_z)):
             return None
-        return JointPath(np.vstack([first.positions, second.positions]),
-                         np.vstack([first.velocities, second.velocities]), dt)
+        return first.then(second)
 
     def collides(self, path) -> bool:
         """Whether ``path`` brings the arm within SCENERY_MARGIN_M of the static scenery (sampled

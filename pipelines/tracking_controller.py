@@ -31,7 +31,6 @@ import numpy as np
 
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
-from app.sim.trajectory import JointPath
 from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
 from pipelines.carry_motion import CARRY_DIP_M
 from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
@@ -129,8 +128,7 @@ class TrackingController(LineController):
                 q_via = self.motion.reshaped(q, q_goal)[0]
                 first = state_to_state(q, qd, q_via, np.zeros_like(q), self.limits, dt)
                 second = state_to_state(q_via, np.zeros_like(q), q_goal, np.zeros_like(q), self.limits, dt)
-                path = JointPath(np.vstack([first.positions, second.positions]),
-                                 np.vstack([first.velocities, second.velocities]), dt)
+                path = first.then(second)
         except MotionPlanningError:
             self.cell.arm.move_joints(q_goal, settle=False)
             return
@@ -175,7 +173,7 @@ class TrackingController(LineController):
             plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest,
                                        via=lambda q1, q0=q0: self.motion.beside_belt(q0, q1))
             if plan is not None and self.motion.collides(plan[0]):
-                # Through the target's arm shape instead (carry_motion.SCENERY_CHECK_S).
+                # Through the target's arm shape instead (pipelines/carry_motion.py).
                 plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest,
                                            via=lambda q1, q0=q0: self.motion.reshaped(q0, q1))
                 if plan is not None and self.motion.collides(plan[0]):

@@ -41,6 +41,11 @@ class JointPath:
     def duration_s(self) -> float:
         return self.steps * self.time_step_s
 
+    def then(self, other: JointPath) -> JointPath:
+        """This path followed by ``other`` (same time step)."""
+        return JointPath(np.vstack([self.positions, other.positions]),
+                         np.vstack([self.velocities, other.velocities]), self.time_step_s)
+
 
 def joint_move_duration(q_start, q_goal, velocity_limits, speed_fraction: float = 1.0) -> float:
     """Shortest quintic duration [s] from q_start to q_goal with every axis within its speed limit."""
