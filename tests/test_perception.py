@@ -5,6 +5,7 @@ import pytest
 
 from app.sim.pinhole import intrinsics, look_at
 from detectors.detection import Detection
+from pipelines.masks import completed_detections, completed_mask, distinct_detections, heights_above
 from pipelines.perception import perceive
 
 W, H = 320, 240
@@ -59,3 +60,43 @@ def test_mask_of_wrong_shape_is_rejected():
     depth, mask, K, T = _scene()
     with pytest.raises(ValueError, match="mask shape"):
         perceive([_detection(np.pad(mask, ((0, 1), (0, 0))))], depth, K, T)
+
+
+def _rect(r0, r1, c0, c1):
+    mask = np.zeros((H, W), bool)
+    mask[r0:r1, c0:c1] = True
+    return mask
+
+
+def test_a_part_seen_beside_its_whole_is_dropped():
+    whole, part, apart = _detection(_rect(50, 90, 50, 130)), _detection(_rect(55, 85, 60, 90)), \
+        _detection(_rect(150, 190, 200, 260))
+    assert distinct_detections([part, whole, apart]) == [whole, apart]
+
+
+def test_a_mask_over_two_detected_objects_is_dropped():
+    left, right = _detection(_rect(50, 90, 50, 88)), _detection(_rect(52, 88, 92, 130))
+    both = _detection(_rect(48, 92, 48, 132))
+    assert distinct_detections([both, left, right]) == [left, right]
+
+
+def test_an_object_in_two_pieces_becomes_one_detection():
+    a, b = _detection(_rect(50, 90, 50, 100)), _detection(_rect(50, 90, 80, 130))  # 40 % of each in the other
+    [one] = distinct_detections([a, b])
+    assert one.mask.sum() == 40 * 80 and one.class_name == "box"
+    c = _detection(_rect(50, 90, 90, 140))  # 20 % of it in a: two objects side by side
+    assert distinct_detections([a, c]) == [a, c]
+    assert distinct_detections([]) == []
+
+
+def test_a_mask_short_of_its_object_is_completed_up_to_its_edges():
+    depth, on_box, K, T = _scene()
+    rows, cols = np.nonzero(on_box)
+    short = on_box & (np.arange(W)[None, :] < cols.max() - 9)  # the detector's mask: 10 of the top's 28 px short
+    neighbour = _rect(0, 10, 0, 10)
+    grown = completed_detections([_detection(short), _detection(neighbour)], depth, K, T, 0.0)
+    assert (grown[0].mask == on_box).all()  # out to the box's edges, not onto the floor
+    assert (grown[1].mask == neighbour).all()  # the floor: nothing above it to join
+    taken = on_box & (np.arange(W)[None, :] > cols.mean() + 5)  # another detection's pixels
+    blocked = completed_mask(short, depth, heights_above(depth, K, T, 0.0), taken)
+    assert not (blocked & taken).any() and blocked.sum() < on_box.sum()
