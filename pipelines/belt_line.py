@@ -125,7 +125,9 @@ class BeltLine(World):
         self._mute_until_m = 0.0
         self.barrier_blocked = False
         self.belt_stops = 0
-        self.passed: list[int] = []  # objects that went past the reachable window, in order
+        # Objects that went past the reachable window, in order: left in the world (unwatched)
+        # until the scorer has recorded them (remove_passed), so that no new object takes their id first.
+        self.passed: list[int] = []
         self.fell: list[int] = []  # objects that fell to the floor outside the bins, in order
         self._on_floor: set[int] = set()
         self._binned: set[int] = set()  # objects seen inside a bin: the watch no longer follows them
@@ -241,6 +243,12 @@ class BeltLine(World):
         """The spawn order of the object that has id ``body`` now (ids of removed bodies recur)."""
         return self.serials.get(body, -1 - body)
 
+    def remove_passed(self) -> None:
+        """Take the passed objects (recorded by now) out of the world."""
+        for body in self.passed:
+            self.remove(body)
+        self.passed.clear()
+
     def remove(self, body: int) -> None:
         with self.truth():
             super().remove(body)
@@ -331,7 +339,7 @@ class BeltLine(World):
             self.belt_travel_m += self.belt_speed_mps * self.config.time_step_s
         blocked = False
         for body in sorted(self.objects):
-            if body in self._binned:
+            if body in self._binned or body in self.passed:
                 continue
             position = self.object_position(body)  # one query per body and step
             if any(b.contains(position) for b in self.bins.values()):
@@ -352,7 +360,6 @@ class BeltLine(World):
             # A held object's arc to the bin may pass low over the belt's downstream end: not missed.
             if along > MISS_ALONG_M and body != self.gripper.held_body():
                 self.passed.append(body)
-                self.remove(body)
             elif 0.0 <= along <= BARRIER_BEAM_M:
                 blocked = True
         self.barrier_blocked = blocked

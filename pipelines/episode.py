@@ -149,7 +149,7 @@ class Episode:
             log.missed(body, "passed the pick zone")
         for body in line.fell:
             log.fell(body)
-        line.passed.clear()
+        line.remove_passed()
         line.fell.clear()
 
 

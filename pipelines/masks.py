@@ -1,20 +1,18 @@
-"""Detection masks made fit for perception: each object once, and each mask out to its object's edges.
+"""Detection masks made fit for perception: each object once (pure numpy on (H, W) boolean masks).
 
-Pure numpy on (H, W) boolean masks and a metric depth image:
+Mask R-CNN's box NMS keeps a box inside a larger one when their IoU is low: a part of an object
+detected beside the whole, an object detected in two overlapping pieces, a mask over touching
+objects beside their own detections. :func:`distinct_detections` leaves one detection per object.
 
-- :func:`distinct_detections`: a part detected beside its whole, or a mask over touching objects
-  that have their own detections, leaves one detection per object.
-- :func:`completed_mask`: Mask R-CNN's masks (28 x 28 cells scaled to the box) often stop short of
-  an object's far or shaded end; a mask is grown into the neighbouring pixels that lie above the
-  belt, belong to no other detection and continue its surface (no depth step), so that the cloud
-  ends where the object does.
+A mask that stops short of its object is left as it is, not grown into the adjacent pixels that
+continue its surface: touching objects meet without a depth step, so a grown mask takes in an
+undetected neighbour, and the grasp on the pair knocks or drags one off the belt
+(docs/perception.md).
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from app.sim.pinhole import depth_points, transform_points
 
 # A detection whose mask lies CONTAINED_SHARE or more inside a larger detection's mask is the same
 # object seen twice (a part and the whole), unless two or more such detections, mostly apart,
@@ -30,9 +28,6 @@ MERGE_COVER_SHARE = 0.7
 # covering 81-95 % of it where each piece covered 26-80 %), the eleventh two touching objects that
 # both masks spanned. They become one detection: the higher-scored one with the union of the masks.
 OVERLAP_SHARE = 0.4
-GROW_ABOVE_M = 0.008  # a pixel joins a mask only where it lies this far above the belt
-GROW_STEP_M = 0.008  # and its depth differs by at most this from the mask pixel beside it
-GROW_MAX_PX = 12  # rings of growth at most (the cell's objects span 20-60 pixels)
 
 
 def distinct_detections(detections) -> list:
@@ -79,62 +74,4 @@ def _joined(detections) -> list:
                     break
             if joined:
                 break
-    return out
-
-
-def heights_above(depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray, support_z_m: float) -> np.ndarray:
-    """(H, W) height [m] of each pixel's point above the plane z = ``support_z_m`` (base frame);
-    -inf where the depth is not finite or not positive."""
-    depth_m = np.asarray(depth_m, dtype=float)
-    valid = np.isfinite(depth_m) & (depth_m > 0)
-    out = np.full(depth_m.shape, -np.inf)
-    out[valid] = transform_points(T_base_cam, depth_points(K, depth_m, valid))[:, 2] - support_z_m
-    return out
-
-
-def completed_detections(detections, depth_m, K, T_base_cam, support_z_m: float) -> list:
-    """Each of ``detections`` with its mask completed (:func:`completed_mask`) against the others'."""
-    import dataclasses
-
-    if not detections:
-        return []
-    height = heights_above(depth_m, K, T_base_cam, support_z_m)
-    masks = [np.asarray(d.mask, bool) for d in detections]
-    counts = np.sum(masks, axis=0)
-    return [dataclasses.replace(d, mask=completed_mask(m, depth_m, height, (counts - m) > 0))
-            for d, m in zip(detections, masks)]
-
-
-def completed_mask(mask: np.ndarray, depth_m: np.ndarray, height_m: np.ndarray, taken: np.ndarray,
-                   above_m: float = GROW_ABOVE_M, step_m: float = GROW_STEP_M, rings: int = GROW_MAX_PX) -> np.ndarray:
-    """``mask`` grown, ring by ring (4-neighbours, at most ``rings``), into the pixels that lie
-    ``above_m`` over the belt (``height_m``, from :func:`heights_above`), are not ``taken`` (other
-    detections' masks) and whose depth is within ``step_m`` of the mask pixel beside them."""
-    full = np.asarray(mask, dtype=bool)
-    rows, cols = np.nonzero(full)
-    if not len(rows):
-        return full.copy()
-    H, W = full.shape
-    r0, r1 = max(rows.min() - rings, 0), min(rows.max() + rings + 1, H)
-    c0, c1 = max(cols.min() - rings, 0), min(cols.max() + rings + 1, W)
-    window = (slice(r0, r1), slice(c0, c1))
-    mask = full[window].copy()
-    depth = np.asarray(depth_m, dtype=float)[window]
-    free = (np.asarray(height_m)[window] >= above_m) & ~np.asarray(taken, dtype=bool)[window] & ~mask
-    for _ in range(rings):
-        grow = np.zeros_like(mask)
-        for axis, shift in ((0, 1), (0, -1), (1, 1), (1, -1)):
-            beside = np.roll(mask, shift, axis=axis)
-            d_beside = np.roll(depth, shift, axis=axis)
-            edge = [slice(None)] * 2
-            edge[axis] = 0 if shift == 1 else -1
-            beside[tuple(edge)] = False  # no wrap-around
-            grow |= beside & (np.abs(depth - d_beside) <= step_m)
-        grow &= free
-        if not grow.any():
-            break
-        mask |= grow
-        free &= ~grow
-    out = full.copy()
-    out[window] = mask
     return out

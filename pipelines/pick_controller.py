@@ -87,17 +87,14 @@ class LineController:
     # -- perception ---------------------------------------------------------------------------
     def observe(self) -> float:
         """A frame into the tracks; returns the frame's encoder travel reading [m]."""
-        from pipelines.masks import completed_detections, distinct_detections
+        from pipelines.masks import distinct_detections
         from pipelines.perception import perceive
 
         self.log.phase = "perceive"
         seen = self.cell.detect()
         # Each object once (a part seen beside its whole, an object in two pieces, a mask over
-        # touching objects), each mask out to its object's edges (pipelines/masks.py), then only
-        # those not cut off by the frame (wait for them).
-        objects = completed_detections(distinct_detections(seen.detections), seen.depth_m, seen.K,
-                                       self.cell.T_base_cam, self.cell.belt_top_z)
-        whole = [d for d in objects if not touches_edge(d.mask)]
+        # touching objects: pipelines/masks.py), then only those not cut off by the frame (wait for them).
+        whole = [d for d in distinct_detections(seen.detections) if not touches_edge(d.mask)]
         perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m,
                              plan_for=self._plans_on_cloud, relabel=self._checked_class if self.heights else None,
                              support_z_m=float(self.cell.belt.pick_point[2]), rng=self.rng)

@@ -139,3 +139,21 @@ def test_an_arm_held_by_the_belt_is_freed_and_goes_home(tmp_path):
         line.step(120)
         np.testing.assert_allclose(cell.arm.q(), cell.home_q, atol=0.02)
         assert line.arm_clearance(cell.arm.q()) > 0.0
+
+
+def test_a_passed_object_keeps_its_id_until_the_scorer_has_recorded_it(short):
+    """PyBullet hands a removed body's id to the next one spawned: an object that passed the window
+    stays (unwatched) until the recorder has its row, so no newcomer's row takes its place."""
+    with belt_line.BeltLine(short.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
+        beyond = line.conveyor.pick_point[:2] + (belt_line.MISS_ALONG_M + 0.05) * line.conveyor.direction[:2]
+        body = line.spawn("box", beyond).body
+        line.step(120)
+        assert line.passed == [body]
+        line.step(10)
+        assert line.passed == [body]  # reported once
+        newcomer = line.spawn("box", line.conveyor.pick_point[:2]).body
+        assert newcomer != body and line.serial(body) == 0 and line.serial(newcomer) == 1
+        line.remove_passed()
+        assert line.passed == []
+        with line.truth():
+            assert body not in line.objects and newcomer in line.objects

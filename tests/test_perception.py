@@ -5,7 +5,7 @@ import pytest
 
 from app.sim.pinhole import intrinsics, look_at
 from detectors.detection import Detection
-from pipelines.masks import completed_detections, completed_mask, distinct_detections, heights_above
+from pipelines.masks import distinct_detections
 from pipelines.perception import perceive
 
 W, H = 320, 240
@@ -87,16 +87,3 @@ def test_an_object_in_two_pieces_becomes_one_detection():
     c = _detection(_rect(50, 90, 90, 140))  # 20 % of it in a: two objects side by side
     assert distinct_detections([a, c]) == [a, c]
     assert distinct_detections([]) == []
-
-
-def test_a_mask_short_of_its_object_is_completed_up_to_its_edges():
-    depth, on_box, K, T = _scene()
-    rows, cols = np.nonzero(on_box)
-    short = on_box & (np.arange(W)[None, :] < cols.max() - 9)  # the detector's mask: 10 of the top's 28 px short
-    neighbour = _rect(0, 10, 0, 10)
-    grown = completed_detections([_detection(short), _detection(neighbour)], depth, K, T, 0.0)
-    assert (grown[0].mask == on_box).all()  # out to the box's edges, not onto the floor
-    assert (grown[1].mask == neighbour).all()  # the floor: nothing above it to join
-    taken = on_box & (np.arange(W)[None, :] > cols.mean() + 5)  # another detection's pixels
-    blocked = completed_mask(short, depth, heights_above(depth, K, T, 0.0), taken)
-    assert not (blocked & taken).any() and blocked.sum() < on_box.sum()
