@@ -24,8 +24,8 @@ import numpy as np
 CONTAINED_SHARE = 0.8
 MERGE_COVER_SHARE = 0.7
 # Two detections that share OVERLAP_SHARE of the smaller one's pixels (and neither lies inside the
-# other) are one object cut in two: on the same frames 10 of 11 such pairs were one body (the union
-# covering 81-95 % of it where each piece covered 26-80 %), the eleventh two touching objects that
+# other) are one object cut in two: on household frames 9 of 10 such pairs were one body (the union
+# covering 81-95 % of it where each piece covered 26-80 %), the tenth two touching objects that
 # both masks spanned. They become one detection: the higher-scored one with the union of the masks.
 OVERLAP_SHARE = 0.4
 
