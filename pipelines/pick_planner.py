@@ -26,6 +26,8 @@ JAW_MARGIN_M = 0.02  # open jaws this much wider than the side they close across
 # A continuation step whose solution moves any axis further than this has jumped to another IK
 # branch: the step is refused.
 MAX_JOINT_JUMP_RAD = 0.5
+REACH_STEP_M = 0.05  # the reach map's grid along and across the belt
+REACH_PROBE_HEIGHT_M = 0.06  # the object the reach map is probed with: this tall, gripped 3 cm below its top
 MIN_APPROACH_COS = 0.5  # a planned approach is at most 60 deg from straight down (the planner keeps 45)
 
 
@@ -39,6 +41,7 @@ class PickPlanner:
         self.cell = cell
         self.settings = settings
         self._T_ready = None
+        self._reach_ends: dict[int, float] = {}  # reach_end_m's grid line -> its end [m]
 
     def grasp_pose_from(self, T_base_tcp: np.ndarray, grasp) -> np.ndarray:
         """The perceived grasp pose ``T_base_tcp`` (4, 4) (where the object is now) with the finger
@@ -86,6 +89,35 @@ class PickPlanner:
             Tg[:3, :3] = T[:3, :3] @ rot_z(turn)
             poses.append((Tg, width_m))
         return self._best_pose(T, grasp, poses, rec)
+
+    def reach_end_m(self, across_m: float, from_m: float, to_m: float) -> float:
+        """How far downstream of the pick line [m] (between ``from_m`` and ``to_m``) the arm still
+        reaches a top-down grasp (home's jaw yaw, an object REACH_PROBE_HEIGHT_M tall) at
+        ``across_m`` from the belt's centre line: the last reachable point of a REACH_STEP_M grid
+        scanned downstream from ``from_m``, -inf when none is. Computed once per grid line (a few
+        IK solves each) and kept: a long arm reaches the whole window, a short one (the iiwa, 0.8 m)
+        only part of its far half."""
+        key = round(across_m / REACH_STEP_M)
+        if key not in self._reach_ends:
+            from types import SimpleNamespace
+
+            from app.grasp import GraspPose
+
+            belt = self.cell.belt
+            end = -np.inf
+            for along in np.arange(from_m, to_m + 1e-9, REACH_STEP_M):
+                p = belt.pick_point + along * belt.direction + key * REACH_STEP_M * belt.lateral
+                T = self.cell.chain.forward(self.cell.home_q)
+                T[:3, 3] = p + [0.0, 0.0, REACH_PROBE_HEIGHT_M - 0.03]
+                grasp = GraspPose(T, T[:3, 3], float(p[2] + REACH_PROBE_HEIGHT_M), 0.05, 0.05, 1)
+                rec = SimpleNamespace(ik_iterations=0, ik_position_error_m=0.0, ik_angle_error_rad=0.0,
+                                      grasp_width_m=0.0)
+                if self.plan_grasp(self.grasp_pose_from(T, grasp), grasp, rec)[0] is not None:
+                    end = float(along)
+                elif end > -np.inf:
+                    break
+            self._reach_ends[key] = end
+        return self._reach_ends[key]
 
     def pick_ready_q(self) -> np.ndarray:
         """The reference every grasp is solved near: home (beside the pick zone, TCP down)."""

@@ -80,6 +80,9 @@ class TrackingController(LineController):
         self.tracks.forget_passed(cell.encoder.read()[0], ZONE_AHEAD_M, cell.belt.pick_point)
         self._hold_the_line(self.intercept_s)
         plan = self._choose()
+        if plan is not None and cell.belt_running and self._endangered(plan[5] - cell.time_s, besides=plan[0]):
+            cell.belt_stop()  # another track would leave its window before this pick's lift: stop, plan again
+            plan = self._choose()
         if plan is None and not cell.belt_running:
             cell.belt_start()  # nothing left to catch up with
         if plan is None:
@@ -153,8 +156,8 @@ class TrackingController(LineController):
             if track.detections < track.retry_after:
                 continue
             t_guess = now + INTERCEPT_GUESS_S
-            if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > \
-                    ZONE_AHEAD_M - LEAVE_MARGIN_M:
+            limit = self._window_end(track, travel)
+            if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > limit:
                 continue  # gone before a follow could end
             att = self.new_attempt(track)
             Tg, _, q_above = self.planner.plan(track.T_base_tcp(float(clock.travel_at(t_guess))), track.grasp,
@@ -184,7 +187,7 @@ class TrackingController(LineController):
             if not self.motion.stays_high(path, cell.chain.forward(q1)[2, 3] - CARRY_DIP_M):
                 continue
             end = self.sync.pose_at(T_belt, clock, t_arrive + follow_s)
-            if belt.along(end[:3, 3]) > ZONE_AHEAD_M - LEAVE_MARGIN_M:
+            if belt.along(end[:3, 3]) > limit:
                 continue
             return track, att, clock, T_belt, path, t_arrive
         return None
@@ -274,16 +277,32 @@ class TrackingController(LineController):
         window before the arm, ``lead_s`` from now, could have picked it (the cell cannot keep up
         with the arrivals), run it otherwise."""
         cell = self.cell
-        travel, _ = cell.encoder.read()
-        speed = cell.belt.speed_mps  # as if it ran: a stopped belt restarts only when that is safe
-        back = cell.time_s + lead_s + self._descend_s() + CLOSE_S + self._lift_s()
-        limit = ZONE_AHEAD_M - LEAVE_MARGIN_M
-        endangered = any(cell.belt.along(t.T_base_tcp(travel)[:3, 3]) + speed * (back - cell.time_s) > limit
-                         for t in self.tracks.open_tracks())
+        endangered = self._endangered(lead_s)
         if endangered and cell.belt_running:
             cell.belt_stop()
         elif not endangered and not cell.belt_running:
             cell.belt_start()
+
+    def _endangered(self, lead_s: float, besides=None) -> bool:
+        """Whether an open track (other than ``besides``) would pass the end of its window
+        (:meth:`_window_end`) by the end of a follow that starts ``lead_s`` from now, were the belt
+        running. One already past it is out of reach and let go."""
+        cell = self.cell
+        travel, _ = cell.encoder.read()
+        ahead = cell.belt.speed_mps * (lead_s + self._descend_s() + CLOSE_S + self._lift_s())
+        for t in self.tracks.open_tracks():
+            along = cell.belt.along(t.T_base_tcp(travel)[:3, 3])
+            if t is not besides and along <= self._window_end(t, travel) < along + ahead:
+                return True
+        return False
+
+    def _window_end(self, track, travel_m: float) -> float:
+        """How far downstream [m] a follow on ``track`` may end: LEAVE_MARGIN_M inside the reachable
+        window, and inside what the arm reaches across the belt where the track lies
+        (PickPlanner.reach_end_m)."""
+        across = self.cell.belt.across(track.T_base_tcp(travel_m)[:3, 3])
+        reach = self.planner.reach_end_m(across, -ZONE_BEHIND_M, ZONE_AHEAD_M)
+        return min(ZONE_AHEAD_M, reach) - LEAVE_MARGIN_M
 
     def _abandon(self, att, start_wall, phases, release: bool = True) -> None:
         """End an attempt with the arm moving on (no return home: the next plan starts from here)."""

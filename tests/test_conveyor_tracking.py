@@ -157,3 +157,23 @@ def test_a_passed_object_keeps_its_id_until_the_scorer_has_recorded_it(short):
         assert line.passed == []
         with line.truth():
             assert body not in line.objects and newcomer in line.objects
+
+
+@pytest.mark.parametrize("name", ["default", "iiwa-7dof"])
+def test_the_reach_map_follows_the_arm(name):
+    """The IRB 4600 reaches a top-down grasp over the whole window, near and far side of the belt;
+    the iiwa (0.8 m reach) loses the belt's far side downstream, so its tracks' windows end sooner."""
+    from pipelines.cell_interface import CellInterface, Encoder
+    from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M
+    from pipelines.pick_planner import PickPlanner
+
+    scenario = load_scenario(name).replace(detector="oracle").with_objects(1)
+    with belt_line.BeltLine(scenario.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
+        cell = CellInterface(line, None, np.eye(4), Encoder(line, 0.0, np.random.default_rng(0)))
+        planner = PickPlanner(cell, scenario.grasp)
+        near_sign = np.sign(cell.belt.across(np.zeros(3)))  # the robot's base lies on the near side
+        near, far = (planner.reach_end_m(s * 0.15, -ZONE_BEHIND_M, ZONE_AHEAD_M) for s in (near_sign, -near_sign))
+    if name == "default":
+        assert near == far == pytest.approx(ZONE_AHEAD_M)
+    else:
+        assert -ZONE_BEHIND_M <= far < near and far < ZONE_AHEAD_M - 0.2
