@@ -80,8 +80,8 @@ class TrackingController(LineController):
         self.tracks.forget_passed(cell.encoder.read()[0], ZONE_AHEAD_M, cell.belt.pick_point)
         self._hold_the_line(self.intercept_s)
         plan = self._choose()
-        if plan is not None and cell.belt_running and self._endangered(plan[5] - cell.time_s, besides=plan[0]):
-            cell.belt_stop()  # another track would leave its window before this pick's lift: stop, plan again
+        if plan is not None and cell.belt_running and self._endangered(plan[5] - cell.time_s, passed_over=plan[0]):
+            cell.belt_stop()  # one passed over would leave its window before this pick's lift: stop, plan again
             plan = self._choose()
         if plan is None and not cell.belt_running:
             cell.belt_start()  # nothing left to catch up with
@@ -283,16 +283,19 @@ class TrackingController(LineController):
         elif not endangered and not cell.belt_running:
             cell.belt_start()
 
-    def _endangered(self, lead_s: float, besides=None) -> bool:
-        """Whether an open track (other than ``besides``) would pass the end of its window
-        (:meth:`_window_end`) by the end of a follow that starts ``lead_s`` from now, were the belt
-        running. One already past it is out of reach and let go."""
+    def _endangered(self, lead_s: float, passed_over=None) -> bool:
+        """Whether an open track would pass the end of its window (:meth:`_window_end`) by the end
+        of a follow that starts ``lead_s`` from now, were the belt running; with ``passed_over``
+        (the track chosen instead), only the tracks downstream of it, which the choice passed over
+        (those behind it the stop after its lift still holds). One already past its window's end is
+        out of reach and let go."""
         cell = self.cell
         travel, _ = cell.encoder.read()
         ahead = cell.belt.speed_mps * (lead_s + self._descend_s() + CLOSE_S + self._lift_s())
+        chosen = -np.inf if passed_over is None else cell.belt.along(passed_over.T_base_tcp(travel)[:3, 3])
         for t in self.tracks.open_tracks():
             along = cell.belt.along(t.T_base_tcp(travel)[:3, 3])
-            if t is not besides and along <= self._window_end(t, travel) < along + ahead:
+            if t is not passed_over and along > chosen and along <= self._window_end(t, travel) < along + ahead:
                 return True
         return False
 
