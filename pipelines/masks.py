@@ -56,22 +56,23 @@ def distinct_detections(detections) -> list:
 
 
 def _joined(detections) -> list:
-    """Pairs that share OVERLAP_SHARE of the smaller mask made one (module docstring), repeatedly."""
+    """Pairs that share OVERLAP_SHARE of the smaller mask made one (module docstring), until none do."""
     import dataclasses
 
     out = list(detections)
-    joined = True
-    while joined:
-        joined = False
-        for i in range(len(out)):
-            for j in range(i + 1, len(out)):
-                a, b = np.asarray(out[i].mask, bool), np.asarray(out[j].mask, bool)
-                if (a & b).sum() >= OVERLAP_SHARE * min(a.sum(), b.sum()):
-                    best = out[i] if out[i].score >= out[j].score else out[j]
-                    out[i] = dataclasses.replace(best, mask=a | b)
-                    del out[j]
-                    joined = True
-                    break
-            if joined:
-                break
+    while (pair := _overlapping_pair(out)) is not None:
+        i, j = pair
+        best = out[i] if out[i].score >= out[j].score else out[j]
+        out[i] = dataclasses.replace(best, mask=np.asarray(out[i].mask, bool) | np.asarray(out[j].mask, bool))
+        del out[j]
     return out
+
+
+def _overlapping_pair(detections):
+    """The first (i, j), i < j, whose masks share OVERLAP_SHARE of the smaller one; None when none do."""
+    masks = [np.asarray(d.mask, bool) for d in detections]
+    for i in range(len(masks)):
+        for j in range(i + 1, len(masks)):
+            if (masks[i] & masks[j]).sum() >= OVERLAP_SHARE * min(masks[i].sum(), masks[j].sum()):
+                return i, j
+    return None

@@ -104,10 +104,11 @@ class PickPlanner:
             from app.grasp import GraspPose
 
             belt = self.cell.belt
+            T_home = self.cell.chain.forward(self.cell.home_q)
             end = -np.inf
             for along in np.arange(from_m, to_m + 1e-9, REACH_STEP_M):
                 p = belt.pick_point + along * belt.direction + key * REACH_STEP_M * belt.lateral
-                T = self.cell.chain.forward(self.cell.home_q)
+                T = T_home.copy()
                 T[:3, 3] = p + [0.0, 0.0, REACH_PROBE_HEIGHT_M - 0.03]
                 grasp = GraspPose(T, T[:3, 3], float(p[2] + REACH_PROBE_HEIGHT_M), 0.05, 0.05, 1)
                 rec = SimpleNamespace(ik_iterations=0, ik_position_error_m=0.0, ik_angle_error_rad=0.0,
