@@ -132,3 +132,14 @@ def test_release_refreshes_the_pad_contacts_and_leaves_them_colliding(world):
     assert gripper.close().holding == box.body  # the pads collide with it again
     gripper.open()
     world.remove(box.body)
+
+
+def test_a_close_cut_short_reports_the_fingers_still_moving(world):
+    gripper = world.gripper
+    gripper.open()
+    cut = gripper.close(max_steps=5)
+    assert not cut.settled and cut.steps == 5 and cut.opening_m > 0.0
+    gripper.open()
+    assert gripper.close().settled  # on nothing: they meet
+    with pytest.raises(ValueError, match="max_steps"):
+        gripper.close(max_steps=0)

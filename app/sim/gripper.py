@@ -39,12 +39,14 @@ PAD_SPINNING_FRICTION = 0.5
 @dataclass(frozen=True)
 class GripResult:
     """After open/close: opening_m is each finger's travel from the centre line [m] (0..0.06);
-    steps used; ``holding``: the body held (None if none), read from the contacts when asked (a
+    steps used; ``settled``: the fingers stopped (or reached their target) within the steps
+    allowed; ``holding``: the body held (None if none), read from the contacts when asked (a
     simulator's answer, for tests and scoring; a controller has only the opening)."""
 
     opening_m: float
     steps: int
     held: Callable[[], int | None] = field(repr=False, compare=False, default=lambda: None)
+    settled: bool = True
 
     @property
     def holding(self) -> int | None:
@@ -125,25 +127,29 @@ class Gripper:
             self._step()
             if abs(self.opening() - target) < OPENING_TOLERANCE_M and self._speed() < SETTLED_SPEED_MPS:
                 return GripResult(self.opening(), k, self.held_body)
-        return GripResult(self.opening(), self.config.max_steps, self.held_body)
+        return GripResult(self.opening(), self.config.max_steps, self.held_body, settled=False)
 
-    def close(self, force_n: float | None = None) -> GripResult:
-        """Close with ``force_n`` per finger (default the config's) until the fingers stop."""
+    def close(self, force_n: float | None = None, max_steps: int | None = None) -> GripResult:
+        """Close with ``force_n`` per finger (default the config's) until the fingers stop, for at
+        most ``max_steps`` (default the config's); not ``settled`` when they were still moving."""
         force = self.config.force_n if force_n is None else float(force_n)
         if not 0 < force <= MAX_FINGER_FORCE_N:
             raise ValueError(f"gripper force_n: got {force!r}; expected a number in (0, {MAX_FINGER_FORCE_N}] N")
+        limit = self.config.max_steps if max_steps is None else int(max_steps)
+        if limit < 1:
+            raise ValueError(f"gripper max_steps: got {max_steps!r}; expected an integer >= 1")
         p = self.sim.p
         p.setJointMotorControlArray(self.body, self.fingers, p.VELOCITY_CONTROL,
                                     targetVelocities=[-self.config.speed_mps] * 2, forces=[force] * 2,
                                     physicsClientId=self.sim.id)
         moving_started = False
-        for k in range(1, self.config.max_steps + 1):
+        for k in range(1, limit + 1):
             self._step()
             speed = self._speed()
             moving_started = moving_started or speed > 10 * SETTLED_SPEED_MPS
             if (moving_started and speed < SETTLED_SPEED_MPS) or self.opening() <= 1e-4:
                 return GripResult(self.opening(), k, self.held_body)
-        return GripResult(self.opening(), self.config.max_steps, self.held_body)
+        return GripResult(self.opening(), limit, self.held_body, settled=False)
 
     def finger_contacts(self, body: int) -> tuple[float, float]:
         """Total normal force [N] of each finger (left, right) on ``body``."""
