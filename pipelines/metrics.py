@@ -98,7 +98,8 @@ class Attempt:
     failure: str = ""
 
 
-FAILURES = {"lost": "slipped", "empty": "empty", "unsettled": "unsettled", "unreachable": "unreachable"}  # Attempt.result -> failure
+# Attempt.result -> failure
+FAILURES = {"lost": "slipped", "empty": "empty", "unsettled": "unsettled", "unreachable": "unreachable"}
 
 
 def grasp_totals(attempts) -> dict:

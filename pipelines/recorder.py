@@ -37,6 +37,7 @@ PANEL_ROWS = 24  # the video's panel lists the outcomes of the latest this many 
 # The metrics file is rewritten after an attempt at most this often [s wall] (and at the end, or
 # when the run is stopped): an hour's records rewritten after every pick cost O(picks^2).
 REWRITE_EVERY_S = 5.0
+OUTCOMES = {"empty": "grasp_failed", "unsettled": "grasp_failed", "lost": "dropped"}  # an object's last Attempt.result -> outcome
 
 
 def output_paths(scenario, seed: int, out_dir: Path, video: bool, rerun: bool = False) -> dict[str, str]:
@@ -279,7 +280,7 @@ class EpisodeRecorder:
                 rec.released_s_sim = att.released_s_sim
                 line.score_placement(rec, body)
             else:
-                rec.outcome = {"empty": "grasp_failed", "unsettled": "grasp_failed", "lost": "dropped"}.get(att.result, att.result)
+                rec.outcome = OUTCOMES.get(att.result, att.result)
         if time.perf_counter() - self._written_at >= REWRITE_EVERY_S:
             self.write(line)
         if self.rerun is not None:
