@@ -37,7 +37,8 @@ PANEL_ROWS = 24  # the video's panel lists the outcomes of the latest this many 
 # The metrics file is rewritten after an attempt at most this often [s wall] (and at the end, or
 # when the run is stopped): an hour's records rewritten after every pick cost O(picks^2).
 REWRITE_EVERY_S = 5.0
-OUTCOMES = {"empty": "grasp_failed", "unsettled": "grasp_failed", "lost": "dropped"}  # an object's last Attempt.result -> outcome
+# An object's last Attempt.result -> its outcome
+OUTCOMES = {"empty": "grasp_failed", "unsettled": "grasp_failed", "lost": "dropped"}
 
 
 def output_paths(scenario, seed: int, out_dir: Path, video: bool, rerun: bool = False) -> dict[str, str]:
