@@ -159,11 +159,12 @@ class CellInterface:
         return self._line.gripper.opening()
 
     # -- actuators ------------------------------------------------------------------------
-    def gripper_open(self, opening_m: float | None = None) -> float:
+    def gripper_open(self, opening_m: float | None = None, clear_m: float | None = None) -> float:
         """Open to ``opening_m`` [m] per finger (default fully); returns the opening when the
-        fingers stopped."""
+        fingers stopped, or with ``clear_m`` as soon as each has moved that far out (they go on
+        opening while the arm moves)."""
         self._line.on_release()
-        return self._line.gripper.open(opening_m).opening_m
+        return self._line.gripper.open(opening_m, clear_m=clear_m).opening_m
 
     def gripper_preset(self, opening_m: float) -> None:
         """Send the fingers to ``opening_m`` [m] and return at once (an open gripper, not a release)."""

@@ -45,6 +45,10 @@ EDGE_PX = 2  # a mask with pixels this close to the frame's edge shows part of i
 REST_SPEED_RAD_S = 0.05  # joint speeds below this, and
 REST_ERROR_RAD = 0.005  # joint errors below this: the arm is at rest over the bin
 REST_MAX_STEPS = 360  # 1.5 s: a wrist axis lagging its path may need that long
+# A release ends once each finger has opened this far beyond its hold; the arm moves on while they
+# open the rest of the way (measured, default cell: 5 mm after 5 physics steps, 0.02 s; the whole
+# opening to rest took 55 steps).
+RELEASE_CLEAR_M = 0.005
 PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
 RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
 RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release

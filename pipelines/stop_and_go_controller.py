@@ -16,7 +16,7 @@ import numpy as np
 
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from pipelines.metrics import Attempt
-from pipelines.pick_controller import ZONE_AHEAD_M, LineController
+from pipelines.pick_controller import RELEASE_CLEAR_M, ZONE_AHEAD_M, LineController
 
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
@@ -141,7 +141,7 @@ class StopAndGoController(LineController):
         t = mark("carry", t)
         self.log.phase = "release"
         att.result = "released" if self.holding() else "lost"
-        cell.gripper_open()
+        cell.gripper_open(clear_m=RELEASE_CLEAR_M)
         att.released_s_sim = cell.time_s
         t = mark("release", t)
         self.log.phase = "retreat"

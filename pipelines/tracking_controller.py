@@ -33,7 +33,7 @@ from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
 from pipelines.carry_motion import CARRY_DIP_M
-from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
+from pipelines.pick_controller import RELEASE_CLEAR_M, ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
 
 RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (first guess)
 LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
@@ -347,7 +347,7 @@ class TrackingController(LineController):
         phases["carry"], t = cell.time_s - t, cell.time_s
         self.log.phase = "release"
         att.result = "released" if self.holding() else "lost"
-        cell.gripper_open(min(cell.gripper_travel_m, self._jaw_opening(self.released_grasp)))
+        cell.gripper_open(min(cell.gripper_travel_m, self._jaw_opening(self.released_grasp)), clear_m=RELEASE_CLEAR_M)
         att.released_s_sim = cell.time_s
         phases["release"] = cell.time_s - t
         self.arm_in_view = False

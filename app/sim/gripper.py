@@ -100,8 +100,10 @@ class Gripper:
                                     targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
                                     physicsClientId=self.sim.id)
 
-    def open(self, opening_m: float | None = None) -> GripResult:
-        """Open to ``opening_m`` (default full travel); waits at most ``max_steps``.
+    def open(self, opening_m: float | None = None, clear_m: float | None = None) -> GripResult:
+        """Open to ``opening_m`` (default full travel); waits at most ``max_steps``. With
+        ``clear_m``, returns as soon as each finger has moved that far out (what it held is free)
+        while the fingers go on to the target (``settled`` False until they are there).
 
         First the pads' contacts with what they touch are dropped for one step (a fresh contact
         set is built on the next): the persistent contact points from the closing, friction
@@ -110,6 +112,7 @@ class Gripper:
         a box held square stayed between fingers pushing 100 N apart; docs/episodes.md).
         """
         target = self.travel_m if opening_m is None else float(np.clip(opening_m, 0.0, self.travel_m))
+        clear_at = np.inf if clear_m is None else min(target, self.opening() + float(clear_m))
         p = self.sim.p
         p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[target] * 2,
                                     targetVelocities=[0.0, 0.0], forces=[self.config.force_n] * 2,
@@ -127,6 +130,8 @@ class Gripper:
             self._step()
             if abs(self.opening() - target) < OPENING_TOLERANCE_M and self._speed() < SETTLED_SPEED_MPS:
                 return GripResult(self.opening(), k, self.held_body)
+            if self.opening() >= clear_at - OPENING_TOLERANCE_M:
+                return GripResult(self.opening(), k, self.held_body, settled=False)
         return GripResult(self.opening(), self.config.max_steps, self.held_body, settled=False)
 
     def close(self, force_n: float | None = None, max_steps: int | None = None) -> GripResult:
