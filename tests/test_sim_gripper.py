@@ -143,3 +143,19 @@ def test_a_close_cut_short_reports_the_fingers_still_moving(world):
     assert gripper.close().settled  # on nothing: they meet
     with pytest.raises(ValueError, match="max_steps"):
         gripper.close(max_steps=0)
+    gripper.open()
+
+
+def test_a_release_returns_once_the_fingers_are_clear_and_they_open_on(world):
+    gripper = world.gripper
+    assert world.arm.move_joints(world.config.arm.home_q).ok
+    box, centre, grasp_height = _box_under_the_gripper(world)
+    gripper.open()
+    assert world.arm.move_linear(tcp_down([*centre[:2], grasp_height])).ok
+    held = gripper.close().opening_m
+    released = gripper.open(clear_m=0.005)
+    assert not released.settled and released.steps < 20
+    assert released.opening_m == pytest.approx(held + 0.005, abs=2e-3)
+    world.step(120)
+    assert gripper.opening() == pytest.approx(gripper.travel_m, abs=1e-3)
+    world.remove(box.body)
