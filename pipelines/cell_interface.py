@@ -170,13 +170,11 @@ class CellInterface:
         """Send the fingers to ``opening_m`` [m] and return at once (an open gripper, not a release)."""
         self._line.gripper.command_opening(opening_m)
 
-    def gripper_close(self, force_n: float, within_s: float | None = None) -> tuple[float, bool]:
-        """Close with ``force_n`` per finger until the fingers stop, for at most ``within_s`` [s]
-        (default the gripper's own limit); returns (the opening [m], whether they stopped)."""
-        steps = None if within_s is None else max(1, int(round(within_s / self.time_step_s)))
-        result = self._line.gripper.close(force_n, max_steps=steps)
+    def gripper_close(self, force_n: float) -> float:
+        """Close with ``force_n`` per finger until the fingers stop; returns the opening [m]."""
+        opening = self._line.gripper.close(force_n).opening_m
         self._line.on_close()
-        return result.opening_m, result.settled
+        return opening
 
     def belt_start(self, mute_m: float = 0.0) -> None:
         """Run the belt; the light barrier's stop is muted for the next ``mute_m`` of travel."""

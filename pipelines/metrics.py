@@ -64,14 +64,12 @@ class Attempt:
 
     track: the controller's track id; class_name/score: what the detector said; result:
     "released" (over the bin of ``class_name``), "empty" (the fingers closed on nothing),
-    "unsettled" (the fingers still closing when the follow on the moving belt ended: let go),
     "lost" (the object left the fingers before the bin) or "unreachable" (no motion to it);
     reason: why not released; target_bin: the bin the carry went to. body/true_class: the
     scorer's ground truth (the object between the fingers when they closed, else the one nearest
     to where they closed; -1: none). failure: for an attempt at an object that was not released,
-    "slipped" (lost from the fingers), "empty" (closed beside it), "unsettled" (let go, see
-    result), "collided" (closed beside it or let go, and the object fell off the belt) or
-    "unreachable".
+    "slipped" (lost from the fingers), "empty" (closed beside it), "collided" (closed beside it and
+    the object fell off the belt) or "unreachable".
     """
 
     index: int
@@ -98,8 +96,7 @@ class Attempt:
     failure: str = ""
 
 
-# Attempt.result -> failure
-FAILURES = {"lost": "slipped", "empty": "empty", "unsettled": "unsettled", "unreachable": "unreachable"}
+FAILURES = {"lost": "slipped", "empty": "empty", "unreachable": "unreachable"}  # Attempt.result -> failure
 
 
 def grasp_totals(attempts) -> dict:

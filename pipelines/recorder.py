@@ -37,8 +37,6 @@ PANEL_ROWS = 24  # the video's panel lists the outcomes of the latest this many 
 # The metrics file is rewritten after an attempt at most this often [s wall] (and at the end, or
 # when the run is stopped): an hour's records rewritten after every pick cost O(picks^2).
 REWRITE_EVERY_S = 5.0
-# An object's last Attempt.result -> its outcome
-OUTCOMES = {"empty": "grasp_failed", "unsettled": "grasp_failed", "lost": "dropped"}
 
 
 def output_paths(scenario, seed: int, out_dir: Path, video: bool, rerun: bool = False) -> dict[str, str]:
@@ -281,7 +279,7 @@ class EpisodeRecorder:
                 rec.released_s_sim = att.released_s_sim
                 line.score_placement(rec, body)
             else:
-                rec.outcome = OUTCOMES.get(att.result, att.result)
+                rec.outcome = {"empty": "grasp_failed", "lost": "dropped"}.get(att.result, att.result)
         if time.perf_counter() - self._written_at >= REWRITE_EVERY_S:
             self.write(line)
         if self.rerun is not None:
@@ -297,8 +295,8 @@ class EpisodeRecorder:
         """An object that fell to the floor outside the bins (off the belt, or dropped)."""
         rec = self.row(body)
         last = self._last_attempt.get(self.line.serial(body))
-        if last is not None and last.failure in ("empty", "unsettled"):
-            last.failure = "collided"  # the fingers closed beside it (or let it go) and it went off the belt
+        if last is not None and last.failure == "empty":
+            last.failure = "collided"  # the fingers closed beside it and it went off the belt
         if rec.outcome not in ("dropped",):
             rec.outcome, rec.reason = ("dropped", rec.reason or "fell to the floor") if rec.attempts else \
                 ("knocked_off", "fell off the belt")

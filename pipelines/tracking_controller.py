@@ -39,11 +39,7 @@ RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, 
 LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
 IDLE_STEPS = 48  # with nothing to pick, the controller looks again after this many physics steps (0.2 s)
 FRAME_TRAVEL_M = 0.1  # nothing picked since the last frame: the next one after this much belt travel [m]
-# The longest the TCP follows the object at grasp height while the fingers close: closing on
-# nothing from the widest opening takes 0.3 s. Fingers still closing at its end push the object
-# along the jaws (household, 300 objects: 8 of the 9 closes that ran past it failed, 4 of them
-# dropped in the carry; every other successful close took <= 0.29 s): such a grasp is let go.
-DWELL_S = 0.35
+DWELL_S = 0.3  # the longest the TCP follows the object at grasp height while the fingers close
 CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
 LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
@@ -241,10 +237,8 @@ class TrackingController(LineController):
         phases["descend"], t = cell.time_s - t, cell.time_s
         self.log.phase = "close"
         cell.servo(dwell)
-        _, settled = cell.gripper_close(g.force_n, within_s=dwell.duration_s)
+        cell.gripper_close(g.force_n)
         att.closed = True
-        if not settled:  # still closing as the follow ends: the object slides between the jaws; open as it lifts
-            cell.gripper_preset(min(cell.gripper_travel_m, self._jaw_opening(track.grasp)))
         phases["close"], t = cell.time_s - t, cell.time_s
         self.log.phase = "lift"
         lift = self.sync.follow(T_belt, clock, cell.time_s, self._profile(0.0, h, self._lift_s()), cell.arm.target)
@@ -255,11 +249,8 @@ class TrackingController(LineController):
         cell.servo(lift)
         cell.wait(lift.steps)
         phases["lift"], t = cell.time_s - t, cell.time_s
-        if not settled:
-            att.result, att.reason = "unsettled", "grasp check: the fingers were still closing when the follow ended"
-        elif not self.holding():
+        if not self.holding():
             att.result, att.reason = "empty", "grasp check: the fingers closed on nothing"
-        if att.result in ("unsettled", "empty"):
             track.state = "given_up" if track.attempts > g.retries else "open"
             track.retry_after = track.detections + 1  # not where it was seen: wait for a new sighting
             self._abandon(att, start_wall, phases, release=False)

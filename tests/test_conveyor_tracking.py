@@ -71,29 +71,6 @@ def test_the_tcp_moves_with_the_belt_while_the_fingers_close(short, tmp_path, mo
     assert np.max(np.linalg.norm(speeds, axis=1)) < BELT_SPEED_TOL_MPS
 
 
-def test_a_grasp_still_closing_as_the_follow_ends_is_let_go_and_tried_again(short, tmp_path, monkeypatch):
-    """The first close reads as still moving (the sensor, isolated): the fingers open, the attempt
-    is "unsettled", and the object is picked on its retry."""
-    from pipelines.cell_interface import CellInterface
-
-    close, calls = CellInterface.gripper_close, []
-
-    def first_unsettled(self, force_n, within_s=None):
-        calls.append(within_s)
-        opening, settled = close(self, force_n, within_s)
-        return opening, settled and len(calls) > 1
-
-    monkeypatch.setattr(CellInterface, "gripper_close", first_unsettled)
-    m = run_episode(short.with_objects(1), seed=0, out_dir=tmp_path, video=False)
-    from pipelines.tracking_controller import DWELL_S
-
-    assert calls[0] == pytest.approx(DWELL_S, abs=0.01)
-    first, *rest = m["attempts"]
-    assert first["result"] == "unsettled" and first["failure"] == "unsettled" and first["body"] >= 0
-    assert [a["result"] for a in rest] == ["released"] and m["placed_correct"] == 1
-    assert m["grasp_failures"] == {"unsettled": 1}
-
-
 @pytest.mark.parametrize("mode", ["tracking", "stop-and-go"])
 def test_both_belt_modes_place_every_object(short, tmp_path, mode):
     m = run_episode(short.replace(belt={"mode": mode}), seed=2, out_dir=tmp_path, video=False)

@@ -134,18 +134,6 @@ def test_release_refreshes_the_pad_contacts_and_leaves_them_colliding(world):
     world.remove(box.body)
 
 
-def test_a_close_cut_short_reports_the_fingers_still_moving(world):
-    gripper = world.gripper
-    gripper.open()
-    cut = gripper.close(max_steps=5)
-    assert not cut.settled and cut.steps == 5 and cut.opening_m > 0.0
-    gripper.open()
-    assert gripper.close().settled  # on nothing: they meet
-    with pytest.raises(ValueError, match="max_steps"):
-        gripper.close(max_steps=0)
-    gripper.open()
-
-
 def test_a_release_returns_once_the_fingers_are_clear_and_they_open_on(world):
     gripper = world.gripper
     assert world.arm.move_joints(world.config.arm.home_q).ok

@@ -134,15 +134,13 @@ class Gripper:
                 return GripResult(self.opening(), k, self.held_body, settled=False)
         return GripResult(self.opening(), self.config.max_steps, self.held_body, settled=False)
 
-    def close(self, force_n: float | None = None, max_steps: int | None = None) -> GripResult:
-        """Close with ``force_n`` per finger (default the config's) until the fingers stop, for at
-        most ``max_steps`` (default the config's); not ``settled`` when they were still moving."""
+    def close(self, force_n: float | None = None) -> GripResult:
+        """Close with ``force_n`` per finger (default the config's) until the fingers stop
+        (``settled`` False when they were still moving after ``max_steps``)."""
         force = self.config.force_n if force_n is None else float(force_n)
         if not 0 < force <= MAX_FINGER_FORCE_N:
             raise ValueError(f"gripper force_n: got {force!r}; expected a number in (0, {MAX_FINGER_FORCE_N}] N")
-        limit = self.config.max_steps if max_steps is None else int(max_steps)
-        if limit < 1:
-            raise ValueError(f"gripper max_steps: got {max_steps!r}; expected an integer >= 1")
+        limit = self.config.max_steps
         p = self.sim.p
         p.setJointMotorControlArray(self.body, self.fingers, p.VELOCITY_CONTROL,
                                     targetVelocities=[-self.config.speed_mps] * 2, forces=[force] * 2,
