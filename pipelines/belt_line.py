@@ -445,12 +445,14 @@ class BeltLine(World):
         with self.truth():
             return float(np.linalg.norm(self.object_pose(body)[:2, 3] - T_base_tcp[:2, 3]))
 
-    def score_placement(self, rec: PickRecord, body: int) -> None:
+    def score_placement(self, rec: PickRecord, body: int, falling: bool = False) -> None:
         """Where ``body`` lies now: outcome "placed" (in a bin) or "dropped", the bin's name, and
-        whether it is a bin of its true class."""
+        whether it is a bin of its true class. ``falling``: just let go, so over a bin's opening
+        counts as in it (until :meth:`score_bins` reads where it came to rest)."""
         with self.truth():
             position = self.object_pose(body)[:3, 3] if body in self.objects else np.full(3, np.nan)
-        inside = [name for name, b in self.bins.items() if b.contains(position)]
+        inside = [name for name, b in self.bins.items()
+                  if b.contains(position) or (falling and b.above_opening(position))]
         self._score(rec, inside[0] if inside else "")
 
     def _score(self, rec: PickRecord, bin_name: str) -> None:

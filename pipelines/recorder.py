@@ -277,7 +277,7 @@ class EpisodeRecorder:
                 self.rss_start_mb = rec.rss_mb
             if att.result == "released":
                 rec.released_s_sim = att.released_s_sim
-                line.score_placement(rec, body)
+                line.score_placement(rec, body, falling=True)
             else:
                 rec.outcome = {"empty": "grasp_failed", "lost": "dropped"}.get(att.result, att.result)
         if time.perf_counter() - self._written_at >= REWRITE_EVERY_S:

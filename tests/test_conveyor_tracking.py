@@ -99,8 +99,16 @@ def test_throughput_sweep_on_a_small_case(tmp_path, capsys):
                "600,1000", "--modes", "tracking", "--out", str(tmp_path), "--json"])
     assert rc == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["tracking"]["arrival_per_hour"] in (600.0, 1000.0)
-    assert len(r["points"]["tracking"]) >= 1 and (tmp_path / "default_throughput.png").stat().st_size > 1000
+    from pipelines.throughput import sustained
+
+    # Two objects give one release interval: whether it meets the pace rule is the carry's spread
+    # between the bins (a benchmark's 20 objects average it out); the sweep must apply the rule.
+    points = r["points"]["tracking"]
+    assert [p["arrival_per_hour"] for p in points] == [600.0, 1000.0]
+    assert all(p["placed_rate"] == 1.0 and p["sustained"] == sustained(p, 0.99) for p in points)
+    best = max((p for p in points if p["sustained"]), key=lambda p: p["arrival_per_hour"], default=None)
+    assert r["tracking"]["arrival_per_hour"] == (None if best is None else best["arrival_per_hour"])
+    assert (tmp_path / "default_throughput.png").stat().st_size > 1000
 
 
 def test_a_rate_is_sustained_only_when_the_cell_places_at_its_pace():

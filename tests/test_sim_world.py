@@ -100,3 +100,13 @@ def test_waypoint_path_and_line_poses():
     path = waypoint_path(W, np.ones(6), 1 / 240, min_duration_s=3.0)
     assert path.duration_s >= 3.0 and np.allclose(path.positions[-1], W[-1])
     assert np.all(np.abs(path.velocities) <= 1.0 + 1e-9)
+
+
+def test_a_bin_tells_its_inside_from_the_space_over_its_opening():
+    from app.sim.scenery import Bin
+
+    b = Bin(name="box", class_name="box", body=-1, centre_xy_m=(1.0, 2.0), inner_size_m=(0.4, 0.4),
+            rim_height_m=0.3, floor_height_m=0.02)
+    assert b.contains([1.1, 2.1, 0.1]) and not b.above_opening([1.1, 2.1, 0.1])
+    assert b.above_opening([1.1, 2.1, 0.5]) and not b.contains([1.1, 2.1, 0.5])
+    assert not b.above_opening([1.3, 2.1, 0.5]) and not b.contains([1.3, 2.1, 0.1])  # beyond the walls

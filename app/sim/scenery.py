@@ -45,6 +45,14 @@ class Bin:
         cx, cy = self.centre_xy_m
         return abs(x - cx) <= hx and abs(y - cy) <= hy and 0.0 <= z <= self.rim_height_m
 
+    def above_opening(self, position) -> bool:
+        """Whether a point (3,) [m] lies over the bin's opening, above its rim (an object let go
+        there falls in)."""
+        x, y, z = (float(v) for v in position)
+        hx, hy = self.inner_size_m[0] / 2, self.inner_size_m[1] / 2
+        cx, cy = self.centre_xy_m
+        return abs(x - cx) <= hx and abs(y - cy) <= hy and z > self.rim_height_m
+
 
 def build_floor(sim: BulletClient) -> int:
     p = sim.p
