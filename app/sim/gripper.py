@@ -140,19 +140,18 @@ class Gripper:
         force = self.config.force_n if force_n is None else float(force_n)
         if not 0 < force <= MAX_FINGER_FORCE_N:
             raise ValueError(f"gripper force_n: got {force!r}; expected a number in (0, {MAX_FINGER_FORCE_N}] N")
-        limit = self.config.max_steps
         p = self.sim.p
         p.setJointMotorControlArray(self.body, self.fingers, p.VELOCITY_CONTROL,
                                     targetVelocities=[-self.config.speed_mps] * 2, forces=[force] * 2,
                                     physicsClientId=self.sim.id)
         moving_started = False
-        for k in range(1, limit + 1):
+        for k in range(1, self.config.max_steps + 1):
             self._step()
             speed = self._speed()
             moving_started = moving_started or speed > 10 * SETTLED_SPEED_MPS
             if (moving_started and speed < SETTLED_SPEED_MPS) or self.opening() <= 1e-4:
                 return GripResult(self.opening(), k, self.held_body)
-        return GripResult(self.opening(), limit, self.held_body, settled=False)
+        return GripResult(self.opening(), self.config.max_steps, self.held_body, settled=False)
 
     def finger_contacts(self, body: int) -> tuple[float, float]:
         """Total normal force [N] of each finger (left, right) on ``body``."""
