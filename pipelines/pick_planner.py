@@ -41,7 +41,7 @@ class PickPlanner:
         self.cell = cell
         self.settings = settings
         self._T_ready = None
-        self._reach_ends: dict[int, float] = {}  # reach_end_m's grid line -> its end [m]
+        self._reach_ends: dict[tuple, float] = {}  # reach_end_m's (grid line, from, to) -> its end [m]
 
     def grasp_pose_from(self, T_base_tcp: np.ndarray, grasp) -> np.ndarray:
         """The perceived grasp pose ``T_base_tcp`` (4, 4) (where the object is now) with the finger
@@ -97,7 +97,8 @@ class PickPlanner:
         scanned downstream from ``from_m``, -inf when none is. Computed once per grid line (a few
         IK solves each) and kept: a long arm reaches the whole window, a short one (the iiwa, 0.8 m)
         only part of its far half."""
-        key = round(across_m / REACH_STEP_M)
+        line = round(across_m / REACH_STEP_M)
+        key = (line, float(from_m), float(to_m))
         if key not in self._reach_ends:
             from types import SimpleNamespace
 
@@ -107,7 +108,7 @@ class PickPlanner:
             T_home = self.cell.chain.forward(self.cell.home_q)
             end = -np.inf
             for along in np.arange(from_m, to_m + 1e-9, REACH_STEP_M):
-                p = belt.pick_point + along * belt.direction + key * REACH_STEP_M * belt.lateral
+                p = belt.pick_point + along * belt.direction + line * REACH_STEP_M * belt.lateral
                 T = T_home.copy()
                 T[:3, 3] = p + [0.0, 0.0, REACH_PROBE_HEIGHT_M - 0.03]
                 grasp = GraspPose(T, T[:3, 3], float(p[2] + REACH_PROBE_HEIGHT_M), 0.05, 0.05, 1)

@@ -40,18 +40,17 @@ class Bin:
 
     def contains(self, position) -> bool:
         """Whether a point (3,) [m] lies inside the bin's walls, below its rim."""
-        x, y, z = (float(v) for v in position)
-        hx, hy = self.inner_size_m[0] / 2, self.inner_size_m[1] / 2
-        cx, cy = self.centre_xy_m
-        return abs(x - cx) <= hx and abs(y - cy) <= hy and 0.0 <= z <= self.rim_height_m
+        return self._within_walls(position) and 0.0 <= float(position[2]) <= self.rim_height_m
 
     def above_opening(self, position) -> bool:
         """Whether a point (3,) [m] lies over the bin's opening, above its rim (an object let go
         there falls in)."""
-        x, y, z = (float(v) for v in position)
-        hx, hy = self.inner_size_m[0] / 2, self.inner_size_m[1] / 2
-        cx, cy = self.centre_xy_m
-        return abs(x - cx) <= hx and abs(y - cy) <= hy and z > self.rim_height_m
+        return self._within_walls(position) and float(position[2]) > self.rim_height_m
+
+    def _within_walls(self, position) -> bool:
+        """Whether a point's floor-plan position lies inside the bin's walls."""
+        return (abs(float(position[0]) - self.centre_xy_m[0]) <= self.inner_size_m[0] / 2
+                and abs(float(position[1]) - self.centre_xy_m[1]) <= self.inner_size_m[1] / 2)
 
 
 def build_floor(sim: BulletClient) -> int:
