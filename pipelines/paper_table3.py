@@ -1,14 +1,15 @@
 """`graspdemo paper --table3`: the paper's Table-3, in the simulated cell.
 
-For random reachable targets (TCP poses of random joint vectors whose arm pose and joint path
-from home stay clear of the floor), each IK solver runs from the paper's start, the null joint
-vector; the simulated arm is then driven to the solution under position control (force-limited
-motors, gravity on) until it settles, held a further HOLD_STEPS, and the TCP pose is read back
-from PyBullet. A solver's answer may be another IK branch whose joint path sweeps through the
-floor: the arm's collisions with the scenery are switched off for this experiment, so the table
-measures IK and tracking, and each row reports the path's clearance (negative: a real cell
-would have hit the floor). The eq. 38 norm between target and read-back pose is what the paper tabulates;
-the same norm on the solver's own forward kinematics separates solver error from tracking error.
+For random reachable targets (poses of the paper's end frame, DH frame 6, the URDF's ``flange``
+link, for random joint vectors whose arm pose and joint path from home stay clear of the floor),
+each IK solver runs from the paper's start, the null joint vector; the simulated arm is then
+driven to the solution under position control (force-limited motors, gravity on) until it
+settles, held a further HOLD_STEPS, and the flange pose is read back from PyBullet. A solver's
+answer may be another IK branch whose joint path sweeps through the floor: the arm's collisions
+with the scenery are switched off for this experiment, so the table measures IK and tracking,
+and each row reports the path's clearance (negative: a real cell would have hit the floor). The
+eq. 38 norm between target and read-back pose is what the paper tabulates; the same norm on the
+solver's own forward kinematics separates solver error from tracking error.
 
 The conventional method runs three ways: as the paper prints it (eq. 29, alpha = 1), with the
 usual orientation error (half of eq. 29's, ``conventional-scaled``) and with alpha = 1/2 on the
@@ -22,6 +23,7 @@ import json
 import numpy as np
 
 from app.ik import ProductionSolver, solve_conventional, solve_conventional_scaled, solve_proposed
+from app.kinematics import chain_from_urdf
 from app.paper import PAPER_TABLE3
 from app.sim.config import CellConfig
 from app.sim.world import World
@@ -33,23 +35,23 @@ HALF_STEP = 0.5  # alpha of conventional-half-step (every joint)
 MEASURES = {"eq38_sim": "eq. 38 norm", "position_error_m": "position [m]", "angle_error_rad": "angle [rad]"}
 PAPER_ITERATIONS = 100  # iteration budget of the paper's two methods
 PAPER_TOLERANCE = 1e-5
-MIN_TCP_HEIGHT_M = 0.5
+MIN_TIP_HEIGHT_M = 0.5
 MIN_CLEARANCE_M = 0.05
 MAX_TARGET_DRAWS = 500
 HOLD_STEPS = 240  # extra steps held after settling, so the read-back is the steady state
 
 
-def draw_targets(world: World, count: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """``count`` TCP poses of random joint vectors: TCP at least MIN_TCP_HEIGHT_M up, arm and the
-    joint path from home at least MIN_CLEARANCE_M from the scenery."""
+def draw_targets(world: World, chain, count: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """``count`` poses of ``chain``'s tip for random joint vectors: the tip at least
+    MIN_TIP_HEIGHT_M up, arm and the joint path from home at least MIN_CLEARANCE_M from the scenery."""
     home = np.asarray(world.config.arm.home_q, dtype=float)
     targets = []
     for _ in range(MAX_TARGET_DRAWS):
         if len(targets) == count:
             break
-        q = world.chain.random_configurations(rng, 1)[0]
-        T = world.chain.forward(q)
-        if T[2, 3] < MIN_TCP_HEIGHT_M or world.path_clearance(home, q) < MIN_CLEARANCE_M:
+        q = chain.random_configurations(rng, 1)[0]
+        T = chain.forward(q)
+        if T[2, 3] < MIN_TIP_HEIGHT_M or world.path_clearance(home, q) < MIN_CLEARANCE_M:
             continue
         targets.append(T)
     if len(targets) < count:
@@ -57,14 +59,14 @@ def draw_targets(world: World, count: int, rng: np.random.Generator) -> list[np.
     return targets
 
 
-def drive_and_read(world: World, q) -> tuple[np.ndarray, bool, int]:
-    """From home, drive to ``q`` with position control, settle, hold; return (T_base_tcp read from
-    PyBullet, settled, steps)."""
+def drive_and_read(world: World, q, link: int) -> tuple[np.ndarray, bool, int]:
+    """From home, drive to ``q`` with position control, settle, hold; return (the pose of ``link``
+    read from PyBullet, settled, steps)."""
     world.arm.reset(world.config.arm.home_q)
     move = world.arm.move_joints(q)
     world.arm.command(world.arm.target, np.zeros(6))
     world.step(HOLD_STEPS)
-    return world.arm.tcp_pose(), move.ok, move.steps + HOLD_STEPS
+    return world.sim.link_pose(world.robot, link), move.ok, move.steps + HOLD_STEPS
 
 
 def table3_rows(count: int = 5, seed: int = 0) -> tuple[list[dict], dict]:
@@ -73,26 +75,28 @@ def table3_rows(count: int = 5, seed: int = 0) -> tuple[list[dict], dict]:
     rows = []
     with World(cell, rng=rng) as world:
         world.set_arm_collisions(False)
-        production = ProductionSolver(world.chain, tolerance=1e-10, rng=rng)
-        targets = draw_targets(world, count, rng)
+        chain = chain_from_urdf(world.urdf_path, "base_link", "flange", name=cell.robot.model)
+        flange = world.sim.link_index(world.robot, "flange")
+        production = ProductionSolver(chain, tolerance=1e-10, rng=rng)
+        targets = draw_targets(world, chain, count, rng)
         home = np.asarray(cell.arm.home_q, dtype=float)
-        q0 = np.zeros(world.chain.dof)
+        q0 = np.zeros(chain.dof)
         for k, T in enumerate(targets):
             row = {"test": k + 1, "target": T.tolist(), "target_xyz_m": T[:3, 3].tolist(),
                    "target_rpy_rad": matrix_to_rpy(T[:3, :3]).tolist()}
             paper = {"seed": q0, "max_iterations": PAPER_ITERATIONS, "tolerance": PAPER_TOLERANCE}
             results = {
-                "conventional": solve_conventional(world.chain, T, **paper),
-                "conventional-scaled": solve_conventional_scaled(world.chain, T, **paper),
-                "conventional-half-step": solve_conventional(world.chain, T, alpha=np.full(world.chain.dof, HALF_STEP),
+                "conventional": solve_conventional(chain, T, **paper),
+                "conventional-scaled": solve_conventional_scaled(chain, T, **paper),
+                "conventional-half-step": solve_conventional(chain, T, alpha=np.full(chain.dof, HALF_STEP),
                                                              name="conventional-half-step", **paper),
-                "proposed": solve_proposed(world.chain, T, **paper),
+                "proposed": solve_proposed(chain, T, **paper),
                 "production": production.solve(T, q0),
             }
             for name in SOLVERS:
                 r = results[name]
                 clearance = world.path_clearance(home, r.q)
-                T_sim, settled, steps = drive_and_read(world, r.q)
+                T_sim, settled, steps = drive_and_read(world, r.q, flange)
                 row[name] = {
                     "eq38_sim": paper_metric(T, T_sim),
                     "eq38_solver": r.paper_metric,
@@ -126,10 +130,10 @@ def run_table3(count: int = 5, seed: int = 0, as_json: bool = False) -> list[dic
         print(json.dumps(rows))
         return rows
     print(f"Table-3 in the simulated cell: {count} random reachable targets (seed {seed}); every solver starts "
-          "from q = 0; the arm is driven there under position control and the TCP read back from PyBullet.")
+          "from q = 0; the arm is driven there under position control and the flange pose read back from PyBullet.")
     print("conventional: eq. 29 as printed, alpha = 1; -scaled: half its orientation error (the usual one); "
           "-half-step: alpha = 1/2")
-    print("eq. 38 norm, target vs. simulated TCP (solver's own FK in brackets); paper's Coppelia values beside")
+    print("eq. 38 norm, target vs. simulated flange (solver's own FK in brackets); paper's Coppelia values beside")
     short = {"conventional": "conventional", "conventional-scaled": "conv.-scaled",
              "conventional-half-step": "conv.-half-step", "proposed": "proposed", "production": "production"}
     print(f"{'test':>4}  " + "  ".join(f"{short[n]:>20}" for n in SOLVERS)

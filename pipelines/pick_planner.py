@@ -23,6 +23,7 @@ YAW_STEP_RAD = np.radians(15.0)  # jaw-yaw continuation step of the grasp planni
 CARRY_IK_STEP_M = 0.05  # continuation step of the drop pose's IK
 CARRY_BELT_MARGIN_M = 0.15  # the held object stays lifted until the TCP is this far off the belt
 JAW_MARGIN_M = 0.02  # open jaws this much wider than the side they close across (perception errors)
+WIDTH_TIE_M = 1e-3  # closures this close in width count as equally narrow (the nearest to home wins)
 # A continuation step whose solution moves any axis further than this has jumped to another IK
 # branch: the step is refused.
 MAX_JOINT_JUMP_RAD = 0.5
@@ -132,15 +133,17 @@ class PickPlanner:
         perceived one and its half turn (a parallel jaw is symmetric), and, when the object's
         length also fits between the open jaws with JAW_MARGIN_M to spare, the two quarter turns
         (the jaws across the long side). Each is kept if the arm clears the belt and bins at the
-        grasp; the one nearest home wins. (None, None, None) when none works.
+        grasp; the narrowest closure wins (across the short side: an object gripped across its
+        length left the fingers far more often), then the one nearest home. (None, None, None)
+        when none works.
 
         Each is reached by continuation: the home pose moved above the object (home's jaw yaw),
         then the jaw turned to its yaw in steps of at most YAW_STEP_RAD, every solve seeded from
-        the last. No single axis turns the jaw about the vertical in this arm's top-down poses
-        (axis 6 is horizontal there; axes 4-6 share the turn), and solving the turned pose from
-        home in one go reached other branches: wrist flips whose carry flung the object out of
-        the fingers. Along the home branch the jaw turns only about -80..+45 deg before axis 4
-        meets its limit or the elbow changes branch: the quarter turns keep every box inside it."""
+        the last. The gripper hangs on axis 6 (the tool flange, tool0), so the turn is mostly
+        axis 6's; along the home branch the jaw turns more than +-120 deg at every point of the
+        pick zone (measured), so one of the perceived direction and its half turn is always
+        reached. Solving a turned pose from home in one go could reach other branches (wrist
+        flips whose carry flings the object out of the fingers)."""
         turns = [0.0, np.pi]
         if grasp.length_m + JAW_MARGIN_M <= 2 * self.cell.gripper_travel_m:
             turns += [np.pi / 2, -np.pi / 2]
@@ -179,7 +182,8 @@ class PickPlanner:
                 break
         if not options:
             return None, None, None
-        _, Tg, Ta, ik, width = min(options, key=lambda o: o[0])
+        narrowest = min(o[4] for o in options)
+        _, Tg, Ta, ik, width = min(options, key=lambda o: (o[4] > narrowest + WIDTH_TIE_M, o[0]))
         rec.ik_position_error_m, rec.ik_angle_error_rad = float(ik.position_error_m), float(ik.angle_error_rad)
         rec.grasp_width_m = float(width)
         return Tg, Ta, ik.q

@@ -1,6 +1,6 @@
 """`graspdemo calibrate --sim`: the paper's calibration, done in the simulated cell.
 
-The robot carries a sphere of known radius on its flange (the paper's Figure 3) to N poses
+The robot carries a sphere of known radius on its tool flange (the paper's Figure 3) to N poses
 chosen to be reachable, collision-free, inside the camera's view, well spread and not coplanar.
 In each rendered RGB-D frame the sphere is found by colour (OpenCV threshold and morphology)
 and its centre fitted to its back-projected depth pixels with the radius known
@@ -118,7 +118,7 @@ def _visit(world: World, k: int, pose, radius_m: float, band) -> tuple[dict, obj
     frame = world.camera.render(world.steps)
     detection = detect_sphere(frame.rgb, frame.depth_m, frame.K, radius_m, band)
     q = world.arm.q()
-    centre_fk = (world.flange_chain.forward(q) @ world.sphere_tool.T_flange_sphere)[:3, 3]
+    centre_fk = (world.tool_chain.forward(q) @ world.sphere_tool.T_tool_sphere)[:3, 3]
     centre_true = world.sphere_tool.centre_base()
     centre_cam_true = pinhole.transform_points(frame.T_cam_base, centre_true)[0]
     r_px = frame.K[0, 0] * radius_m / centre_cam_true[2]

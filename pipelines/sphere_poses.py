@@ -1,7 +1,7 @@
 """Where the calibration sphere goes: poses that are reachable, clear, seen and well spread.
 
 Candidate sphere centres are drawn in the robot's calibration box (``sphere_region``), each with
-the flange's z axis pointing at the camera within TILT_DEG; only those inside the nominal view
+the tool flange's z axis pointing at the camera within TILT_DEG; only those inside the nominal view
 (the cell drawing's camera, never the rendered truth) compete. They are taken in farthest-point
 order, the fourth maximising the tetrahedron's volume, each kept when the IK reaches it with the
 arm clear of the scenery. The visit order then keeps the joint paths between poses clear.
@@ -19,15 +19,15 @@ from app.sim.config import CameraConfig
 from app.sim.world import World
 
 CANDIDATES = 600
-TILT_DEG = 25.0  # the flange's z axis points at the camera within this angle
+TILT_DEG = 25.0  # the tool flange's z axis points at the camera within this angle
 MIN_CLEARANCE_M = 0.05  # arm to belt, bins and floor at every chosen pose
 PATH_CLEARANCE_M = 0.02  # ... and along the joint paths between them
 IMAGE_MARGIN_PX = 8
 MAX_PLAN_ATTEMPTS = 200
 COPLANAR_RATIO = 0.2  # smallest / largest singular value of the centred centres must exceed this
 PLAN_DRAWS = 5  # draws of a pose set before a nearly coplanar one is refused
-IK_TOLERANCE = 1e-10  # the flange solver's, tight: the sphere centre comes from the reached pose
-HELPER_SWITCH = 0.9  # |z_axis . world z| above which the flange's x axis is built from world x
+IK_TOLERANCE = 1e-10  # the tool-flange solver's, tight: the sphere centre comes from the reached pose
+HELPER_SWITCH = 0.9  # |z_axis . world z| above which the tool flange's x axis is built from world x
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,8 @@ class PlannedPose:
     path_clearance_m: float = float("inf")
 
 
-def _flange_pose(centre: np.ndarray, z_axis: np.ndarray, roll: float, offset_m: float) -> np.ndarray:
-    """T_base_flange putting the sphere (offset_m along flange z) at ``centre`` with flange z = z_axis."""
+def _tool_pose(centre: np.ndarray, z_axis: np.ndarray, roll: float, offset_m: float) -> np.ndarray:
+    """T_base_tool0 putting the sphere (offset_m along the tool flange's z) at ``centre`` with its z = z_axis."""
     helper = np.array([0.0, 0.0, 1.0]) if abs(z_axis[2]) < HELPER_SWITCH else np.array([1.0, 0.0, 0.0])
     x = np.cross(helper, z_axis)
     x /= np.linalg.norm(x)
@@ -112,7 +112,7 @@ def _choose(world: World, count: int, rng: np.random.Generator) -> list[PlannedP
     cam = world.config.camera
     T_base_cam = pinhole.look_at(cam.eye_m, cam.target_m, cam.up)
     K = world.camera.K
-    flange_solver = ProductionSolver(world.flange_chain, tolerance=IK_TOLERANCE, rng=rng)
+    tool_solver = ProductionSolver(world.tool_chain, tolerance=IK_TOLERANCE, rng=rng)
     region_low, region_high = sphere_region(world)
     centres = rng.uniform(region_low, region_high, size=(CANDIDATES, 3))
     eye = np.asarray(cam.eye_m, dtype=float)
@@ -139,7 +139,7 @@ def _choose(world: World, count: int, rng: np.random.Generator) -> list[PlannedP
         score[~alive] = -np.inf
         k = int(np.argmax(score))
         alive[k] = False
-        result = flange_solver.solve(_flange_pose(centres[k], z_axes[k], rolls[k], tool.offset_m), seed_q)
+        result = tool_solver.solve(_tool_pose(centres[k], z_axes[k], rolls[k], tool.offset_m), seed_q)
         if not result.success or world.arm_clearance(result.q) < MIN_CLEARANCE_M:
             continue
         chosen.append(PlannedPose(result.q, centres[k]))

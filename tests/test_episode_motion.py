@@ -32,15 +32,17 @@ def record() -> PickRecord:
 
 
 @pytest.mark.parametrize("yaw_deg", range(-180, 180, 30))
-def test_a_box_at_any_yaw_is_grasped_on_the_home_branch(cell, yaw_deg):
+def test_a_box_at_any_yaw_is_grasped_across_its_short_side_on_the_home_branch(cell, yaw_deg):
     planner, world = cell
     grasp = box_grasp(world, np.radians(yaw_deg))
     T, T_above, q_above = planner.plan_grasp(grasp.T_base_tcp, grasp, record())
     assert T is not None
-    # A quarter turn of the jaws always brings the yaw within 45 deg of home's: the wrist turns
-    # little (a wrist flip, the failure this guards against, moves axes 4-6 by 2-5 rad).
+    jaw = T[:3, 1]  # the jaws close along tcp y: across the 50 mm side, not the 60 mm one
+    assert abs(float(jaw @ grasp.T_base_tcp[:3, 1])) == pytest.approx(1.0, abs=1e-9)
+    # The jaw turns with axis 6 (the gripper hangs on it): axes 4 and 5 stay near home's (a wrist
+    # flip, the failure this guards against, moves them by 2-5 rad).
     home = np.array(world.config.arm.home_q)
-    assert np.max(np.abs(q_above - home)[3:]) < 1.7
+    assert np.max(np.abs(q_above - home)[3:5]) < 1.0
     np.testing.assert_allclose(world.chain.forward(q_above)[:3, 3], T_above[:3, 3], atol=1e-6)
 
 

@@ -28,7 +28,7 @@ def world():
 def test_the_iiwa_cell_builds_with_seven_axes_the_gripper_and_a_flange(world):
     assert world.chain.dof == 7 and world.arm.dof == 7
     assert world.chain.joint_names == tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
-    assert world.chain.tip_link == "tcp" and world.flange_chain.tip_link == "flange"
+    assert world.chain.tip_link == "tcp" and world.tool_chain.tip_link == "tool0"
     assert np.allclose(world.arm.q(), robot_profile("kuka_iiwa").home_q, atol=1e-9)
     assert world.gripper.travel_m == pytest.approx(0.06)
     # Joint moves use the data-sheet speeds (the source URDF says 10 rad/s for every axis).
@@ -43,16 +43,16 @@ def test_the_iiwa_cell_builds_with_seven_axes_the_gripper_and_a_flange(world):
         assert np.allclose(b.centre_xy_m, 0.65 * np.array([np.cos(np.radians(angle)), np.sin(np.radians(angle))]))
 
 
-def test_chain_forward_kinematics_is_pybullets_tcp_and_flange_pose(world):
+def test_chain_forward_kinematics_is_pybullets_tcp_and_tool_pose(world):
     rng = np.random.default_rng(0)
     lo, hi = world.chain.sampling_limits()
-    tcp, flange = world.arm.tcp_link, world.sim.link_index(world.robot, "flange")
+    tcp, flange = world.arm.tcp_link, world.sim.link_index(world.robot, "tool0")
     saved = world.arm.q()
     try:
         for q in rng.uniform(lo, hi, size=(20, 7)):
             world.sim.set_joint_positions(world.robot, world.arm.joints, q)
             assert np.max(np.abs(world.chain.forward(q) - world.sim.link_pose(world.robot, tcp))) < 1e-6
-            assert np.max(np.abs(world.flange_chain.forward(q) - world.sim.link_pose(world.robot, flange))) < 1e-6
+            assert np.max(np.abs(world.tool_chain.forward(q) - world.sim.link_pose(world.robot, flange))) < 1e-6
     finally:
         world.sim.set_joint_positions(world.robot, world.arm.joints, saved)
         world.arm.command(world.arm.target, np.zeros(7))
@@ -119,4 +119,4 @@ def test_robot_errors_name_the_field_the_value_and_the_choices(build, message):
 def test_the_default_cell_is_still_the_irb4600():
     cell = CellConfig()
     assert cell.robot.model == "irb4600"
-    assert cell.arm.home_q == (-0.0766, -0.0959, -0.6737, 1.7662, 0.9622, -0.0116)
+    assert cell.arm.home_q == (0.5852, -0.8076, -1.3896, 2.2414, -0.2566, 0.1555)

@@ -55,7 +55,7 @@ def mounted_arm_urdf(source: str | Path, arm_root: str, mount_link: str, flange_
     for role, link in (("arm root", arm_root), ("mount link", mount_link)):
         if link not in links:
             raise ValueError(f"urdf {source.name}: unknown {role} {link!r}; links are {sorted(links)}")
-    for reserved in ("base_link", "pedestal", "flange", "palm", "finger_left", "finger_right", "tcp"):
+    for reserved in ("base_link", "pedestal", "flange", "tool0", "palm", "finger_left", "finger_right", "tcp"):
         if reserved in links:
             raise ValueError(f"urdf {source.name}: already has a link named {reserved!r}")
     if name:

@@ -4,8 +4,10 @@ Link frames follow the chain normal form of :func:`app.kinematics.chain.chain_fr
 is the frame in which joint i+1 rotates, joint origins are the fixed transforms F[i], and the
 flange is DH frame 6. Geometry is drawn along each link's DH path (d along z, then a along x)
 as capsules, so the arm looks like an industrial arm; inertias are those of a box enclosing
-the link's segments. A parallel-jaw gripper (two prismatic fingers) and a named TCP link
-hang below the flange, along the flange's z axis (the approach axis).
+the link's segments. The ``flange`` link is the paper's DH frame 6; the ``tool0`` link beside it
+lies on axis 6 with its z axis along that axis (as a real arm's tool flange does), and a
+parallel-jaw gripper (two prismatic fingers) and a named TCP link hang below ``tool0``, along its
+z axis (the approach axis): turning axis 6 turns the jaws about their approach axis.
 """
 
 from __future__ import annotations
@@ -141,9 +143,17 @@ def build_urdf(table: DHTable, gripper: GripperSpec = GRIPPER) -> str:
     last = table.joints[-1]
     flange_T = dh_matrix(0.0, last.d, last.a, last.alpha)
     out.append(flange_xml(parent, flange_T))
-    out.append(gripper_xml(gripper))
+    out.append(gripper_xml(gripper, np.linalg.inv(flange_T) @ axis6_tool_frame(table)))
     out.append("</robot>\n")
     return "\n".join(out)
+
+
+def axis6_tool_frame(table: DHTable) -> np.ndarray:
+    """T_link6_tool0: the tool flange on axis 6 (the last joint's d along it), its z axis along
+    -z of the axis (pointing away from the wrist in the arm's top-down poses), its x axis the DH
+    frame's. The DH frame 6 itself is turned by the last alpha (-93.7 deg) about x, off the axis."""
+    T = dh_matrix(0.0, table.joints[-1].d, 0.0, 0.0)
+    return T @ np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 def flange_xml(parent: str, T_parent_flange: np.ndarray) -> str:
@@ -156,9 +166,16 @@ def flange_xml(parent: str, T_parent_flange: np.ndarray) -> str:
             f"{_origin(T_parent_flange)}</joint>")
 
 
-def gripper_xml(g: GripperSpec = GRIPPER) -> str:
-    """The parallel-jaw gripper below the ``flange`` link: palm, fingers ``finger_left_joint`` /
-    ``finger_right_joint`` (prismatic, opening along +-y) and the ``tcp`` link ``tcp_depth`` along z."""
+def gripper_xml(g: GripperSpec = GRIPPER, T_flange_tool0: np.ndarray | None = None) -> str:
+    """The parallel-jaw gripper on the ``flange`` link, hung from the tool flange ``tool0``
+    (``T_flange_tool0``, default: the flange itself): palm, fingers ``finger_left_joint`` /
+    ``finger_right_joint`` (prismatic, opening along +-y of tool0) and the ``tcp`` link
+    ``tcp_depth`` along its z. ``tool0``, palm and tcp are children of the flange (``tool0`` a
+    frame with a tiny inertia: a near-massless link between the flange and the palm made
+    PyBullet's wrist motors chatter, measured)."""
+    T_mount = np.eye(4) if T_flange_tool0 is None else np.asarray(T_flange_tool0, dtype=float)
+    T_tcp = T_mount.copy()
+    T_tcp[:3, 3] += g.tcp_depth * T_mount[:3, 2]
     px, py, pz = g.palm_size
     fx, fy, fz = g.finger_size
     contact = ('<contact><friction_anchor/><lateral_friction value="1.0"/><spinning_friction value="0.1"/>'
@@ -166,8 +183,7 @@ def gripper_xml(g: GripperSpec = GRIPPER) -> str:
     parts = [
         '<link name="palm">' + _box((0, 0, pz / 2), g.palm_size, "dark")
         + _box_inertial(g.palm_mass, (0, 0, pz / 2), g.palm_size) + "</link>",
-        '<joint name="palm_mount" type="fixed"><parent link="flange"/><child link="palm"/>'
-        '<origin xyz="0 0 0" rpy="0 0 0"/></joint>',
+        f'<joint name="palm_mount" type="fixed"><parent link="flange"/><child link="palm"/>{_origin(T_mount)}</joint>',
     ]
     for side, sign in (("left", 1.0), ("right", -1.0)):
         centre = (0.0, sign * fy / 2, pz + fz / 2)
@@ -178,10 +194,11 @@ def gripper_xml(g: GripperSpec = GRIPPER) -> str:
             f'<child link="finger_{side}"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 {float(sign)!r} 0"/>'
             f'<limit lower="0.0" upper="{float(g.finger_travel)!r}" velocity="{float(g.finger_velocity)!r}" '
             f'effort="{float(g.finger_force)!r}"/></joint>')
-    # A tiny inertia: PyBullet would otherwise give the TCP frame a default mass of 1 kg.
-    parts.append('<link name="tcp">' + _box_inertial(1e-3, (0, 0, 0), (0.01, 0.01, 0.01)) + "</link>")
-    parts.append(f'<joint name="tcp_mount" type="fixed"><parent link="flange"/><child link="tcp"/>'
-                 f'<origin xyz="0 0 {float(g.tcp_depth)!r}" rpy="0 0 0"/></joint>')
+    # Tiny inertias: PyBullet would otherwise give each frame a default mass of 1 kg.
+    for frame, T in (("tool0", T_mount), ("tcp", T_tcp)):
+        parts.append(f'<link name="{frame}">' + _box_inertial(1e-3, (0, 0, 0), (0.01, 0.01, 0.01)) + "</link>")
+        parts.append(f'<joint name="{frame}_mount" type="fixed"><parent link="flange"/><child link="{frame}"/>'
+                     f"{_origin(T)}</joint>")
     return "\n".join(parts)
 
 

@@ -123,13 +123,20 @@ class Arm:
 
     def settle(self) -> tuple[bool, int]:
         """Hold the current target until joints are within tolerance and at rest, at most
-        ``max_settle_steps``; returns (settled, steps used)."""
+        ``max_settle_steps``; returns (settled, steps used). At rest: the mean of the last two
+        steps' joint speeds within ``settle_speed_rad_s``. PyBullet's solver leaves some wrist
+        poses in a two-step chatter (the fingers' gear constraint against their motors: speeds
+        of 2e-4 rad/s flipping sign every step, under 1e-6 rad of motion), which the mean cancels."""
         c = self.config
         self.command(self.target, np.zeros(self.dof))
+        previous = None
         for k in range(c.max_settle_steps + 1):
+            qd = self.qd()
+            speed = qd if previous is None else 0.5 * (qd + previous)
             if (np.max(np.abs(self.q() - self.target)) <= c.settle_tolerance_rad
-                    and np.max(np.abs(self.qd())) <= c.settle_speed_rad_s):
+                    and np.max(np.abs(speed)) <= c.settle_speed_rad_s):
                 return True, k
+            previous = qd
             if k < c.max_settle_steps:
                 self._step()
         return False, c.max_settle_steps

@@ -7,7 +7,7 @@
 
 Order inside the constructor matters: the EGL renderer plugin is loaded before any body (bodies
 loaded earlier render blank through EGL). ``step()`` is the one way time passes: due spawns,
-then the belt's velocity rule, then one physics step, then the sphere tool follows the flange.
+then the belt's velocity rule, then one physics step, then the sphere tool follows the tool flange.
 The world frame is the robot base frame b.
 
 Objects are the built-in classes (app/sim/objects.py) and the cell's models from files
@@ -57,7 +57,7 @@ SPAWN_DROP_M = 0.005  # new objects appear this far above the belt and settle on
 def robot_urdf(model: str, directory: str | Path) -> Path:
     """The URDF the cell loads for ``model`` (a RobotConfig model): the IRB 4600's shipped file, or
     the iiwa with the gripper written into ``directory``. Its links include ``base_link``,
-    ``flange``, ``tcp`` and the gripper's fingers."""
+    ``flange``, ``tool0``, ``tcp`` and the gripper's fingers."""
     if model == "irb4600":
         return IRB4600_URDF
     if model == "kuka_iiwa":
@@ -103,7 +103,7 @@ class World:
         sim.p.changeDynamics(self.robot, -1, activationState=sim.p.ACTIVATION_STATE_DISABLE_SLEEPING,
                              physicsClientId=sim.id)
         self.chain = chain_from_urdf(self.urdf_path, "base_link", "tcp", name=c.robot.model)
-        self.flange_chain = chain_from_urdf(self.urdf_path, "base_link", "flange", name=c.robot.model)
+        self.tool_chain = chain_from_urdf(self.urdf_path, "base_link", "tool0", name=c.robot.model)
         # The pedestal stands on the floor and the IRB 4600's link1 joint housing reaches into it:
         # contacts there would only fight the fixed base (and, measured, stall the axis motors).
         # Filtered: every link up to and including the one joint 1 turns (IRB 4600: -1, 0, 1).
@@ -125,7 +125,7 @@ class World:
         self.mast = build_camera_mast(sim, self.camera.T_base_cam)
         self.sphere_tool = None
         if c.sphere_tool is not None:
-            self.sphere_tool = SphereTool(sim, self.robot, sim.link_index(self.robot, "flange"), c.sphere_tool)
+            self.sphere_tool = SphereTool(sim, self.robot, sim.link_index(self.robot, "tool0"), c.sphere_tool)
         self.static_bodies = [self.floor, *(b.body for b in self.bins.values())]
         if self.conveyor is not None:
             self.static_bodies.append(self.conveyor.body)
