@@ -140,9 +140,9 @@ class PickPlanner:
         Each is reached by continuation: the home pose moved above the object (home's jaw yaw),
         then the jaw turned to its yaw in steps of at most YAW_STEP_RAD, every solve seeded from
         the last. The gripper hangs on axis 6 (the tool flange, tool0), so the turn is mostly
-        axis 6's; along the home branch the jaw turns more than +-120 deg at every point of the
-        pick zone (measured), so one of the perceived direction and its half turn is always
-        reached. Solving a turned pose from home in one go could reach other branches (wrist
+        axis 6's; along the home branch the jaw turns at least 120 deg each way at the pick
+        point and 0.3-0.4 m around it (measured), so one of the perceived direction and its half
+        turn is reached there. Solving a turned pose from home in one go could reach other branches (wrist
         flips whose carry flings the object out of the fingers)."""
         turns = [0.0, np.pi]
         if grasp.length_m + JAW_MARGIN_M <= 2 * self.cell.gripper_travel_m:
