@@ -119,4 +119,4 @@ def test_robot_errors_name_the_field_the_value_and_the_choices(build, message):
 def test_the_default_cell_is_still_the_irb4600():
     cell = CellConfig()
     assert cell.robot.model == "irb4600"
-    assert cell.arm.home_q == (0.5852, -0.8076, -1.3896, 2.2414, -0.2566, 0.1555)
+    assert cell.arm.home_q == (-1.0077, 0.0428, -1.5394, -2.9577, 0.1764, 0.891)

@@ -28,7 +28,7 @@ def world():
 
 def test_joint_moves_respect_the_axis_speed_limits(world):
     arm = world.arm
-    q_goal = np.array(world.config.arm.home_q) + np.radians([120.0, 20.0, -25.0, -90.0, 60.0, -150.0])
+    q_goal = np.array(world.config.arm.home_q) + np.radians([120.0, 20.0, -25.0, 90.0, 60.0, -150.0])
     peak = np.zeros(6)
     path_steps = []
 

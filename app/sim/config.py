@@ -53,7 +53,7 @@ class RobotProfile:
 ROBOT_PROFILES = {
     # TCP 0.7 m above the belt's near edge, pointing down, elbow up: beside the pick zone. The
     # calibration box was measured for the default cell (pick point (1.0, 0.0, 0.8)).
-    "irb4600": RobotProfile("irb4600", 6, (0.5852, -0.8076, -1.3896, 2.2414, -0.2566, 0.1555), JOINT1_XY_M,
+    "irb4600": RobotProfile("irb4600", 6, (-1.0077, 0.0428, -1.5394, -2.9577, 0.1764, 0.891), JOINT1_XY_M,
                             _offset(((0.65, -0.45, 0.95), (1.45, 0.45, 1.65)), (1.0, 0.0, 0.8))),
     # pybullet_data's kuka_iiwa/model.urdf on a 0.5 m pedestal with the IRB 4600's gripper (app/sim/robots.py).
     # Home: TCP at (0.35, 0, 1.15), pointing down, elbow up (axes 1, 3, 5, 7 at zero): 0.45 m above
