@@ -140,10 +140,10 @@ class PickPlanner:
         Each is reached by continuation: the home pose moved above the object (home's jaw yaw),
         then the jaw turned to its yaw in steps of at most YAW_STEP_RAD, every solve seeded from
         the last. The gripper hangs on axis 6 (the tool flange, tool0), so the turn is mostly
-        axis 6's; along the home branch the jaw turns at least 120 deg each way at the pick
+        axis 6's; along the home branch the jaw turns at least 150 deg each way at the pick
         point and 0.3-0.4 m around it (measured), so one of the perceived direction and its half
-        turn is reached there. Solving a turned pose from home in one go could reach other branches (wrist
-        flips whose carry flings the object out of the fingers)."""
+        turn is reached there. Solving a turned pose from home in one go could reach other
+        branches (wrist flips whose carry flings the object out of the fingers)."""
         turns = [0.0, np.pi]
         if grasp.length_m + JAW_MARGIN_M <= 2 * self.cell.gripper_travel_m:
             turns += [np.pi / 2, -np.pi / 2]

@@ -170,9 +170,8 @@ def gripper_xml(g: GripperSpec = GRIPPER, T_flange_tool0: np.ndarray | None = No
     """The parallel-jaw gripper on the ``flange`` link, hung from the tool flange ``tool0``
     (``T_flange_tool0``, default: the flange itself): palm, fingers ``finger_left_joint`` /
     ``finger_right_joint`` (prismatic, opening along +-y of tool0) and the ``tcp`` link
-    ``tcp_depth`` along its z. ``tool0``, palm and tcp are children of the flange (``tool0`` a
-    frame with a tiny inertia: a near-massless link between the flange and the palm made
-    PyBullet's wrist motors chatter, measured)."""
+    ``tcp_depth`` along its z. ``tool0``, palm and tcp are each fixed to the flange at their own
+    transform (``tool0`` and ``tcp`` are frames with a tiny inertia)."""
     T_mount = np.eye(4) if T_flange_tool0 is None else np.asarray(T_flange_tool0, dtype=float)
     T_tcp = T_mount.copy()
     T_tcp[:3, 3] += g.tcp_depth * T_mount[:3, 2]
