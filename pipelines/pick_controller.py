@@ -78,6 +78,7 @@ class LineController:
         self.limits = axis_limits(cell.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
         self.motion = CarryMotion(cell, self.limits)  # jerk-limited carries (pipelines/carry_motion.py)
         self.tracks = TrackBook(cell.belt.direction)
+        self.view = None  # (K, (H, W)) of the last frame
         self.placed_in: dict[str, int] = {}  # the controller's count of releases per bin (all changes)
         self.fills = {name: BinFill(b.centre_xy, b.inner_size, b.floor_z, b.rim_z, scenario.bins.capacity)
                       for name, b in cell.bins.items()}
@@ -108,7 +109,8 @@ class LineController:
                    if o.grasp.top_z_m - self.cell.belt_top_z >= FLAT_M
                    and -self.track_from_m <= belt.along(o.grasp.T_base_tcp[:3, 3]) <= ZONE_AHEAD_M
                    and abs(belt.across(o.grasp.T_base_tcp[:3, 3])) <= belt.width_m / 2]
-        self.tracks.update(in_zone, seen.travel_m, lambda T: self._in_view(T, seen))
+        self.view = (np.asarray(seen.K), seen.depth_m.shape)
+        self.tracks.update(in_zone, seen.travel_m, self.in_view)
         return seen.travel_m
 
     def _checked_class(self, obj) -> str:
@@ -123,17 +125,20 @@ class LineController:
         the duck, whose top-down grasp holds only their top (the fingers reach 42 mm below it)."""
         return not (class_name in PRIMITIVES and class_name in self.sorted_classes)
 
-    def _in_view(self, T_base_tcp: np.ndarray, seen, margin_px: int = IN_VIEW_MARGIN_PX) -> bool:
-        """Whether a grasp point lies in the pick zone and inside the frame (by the calibration and
-        K), ``margin_px`` from its edges."""
+    def in_view(self, T_base_tcp: np.ndarray, margin_px: int = IN_VIEW_MARGIN_PX) -> bool:
+        """Whether a grasp point lies in the pick zone and inside the camera's frame (by the
+        calibration and the last frame's K and size), ``margin_px`` from its edges: whether the
+        next frame should show it."""
         from app.sim import pinhole
 
+        if self.view is None:
+            return False
         point = T_base_tcp[:3, 3]
         belt = self.cell.belt
         if not (-self.track_from_m <= belt.along(point) <= ZONE_AHEAD_M):
             return False
-        uv, z = pinhole.project(seen.K, pinhole.transform_points(self.cell.T_cam_base, point[None]))
-        H, W = seen.depth_m.shape
+        K, (H, W) = self.view
+        uv, z = pinhole.project(K, pinhole.transform_points(self.cell.T_cam_base, point[None]))
         u, v = uv[0]
         return bool(z[0] > 0 and margin_px <= u < W - margin_px and margin_px <= v < H - margin_px)
 

@@ -153,18 +153,21 @@ class TrackingController(LineController):
             if track.attempts > g.retries:
                 track.state = "given_up"
                 continue
-            if track.detections < track.retry_after:
-                continue
+            if track.detections < track.retry_after and self.in_view(track.T_base_tcp(travel)):
+                continue  # wait for the next frame's sighting (out of the camera's view: by the last one)
             t_guess = now + INTERCEPT_GUESS_S
             limit = self._window_end(track, travel)
             if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > limit:
                 continue  # gone before a follow could end
             att = self.new_attempt(track)
-            Tg, _, q_above = self.planner.plan(track.T_base_tcp(float(clock.travel_at(t_guess))), track.grasp,
-                                               track.planned, att)
+            travel_guess = float(clock.travel_at(t_guess))
+            T_seen = track.T_base_tcp(travel_guess)
+            planned = tuple(p for p in track.planned
+                            if not track.repeats_failure(self.tracks.to_belt(T_seen @ p[0], travel_guess)))
+            Tg, _, q_above = self.planner.plan(T_seen, track.grasp, planned, att)
             if Tg is None:
                 continue
-            T_belt = self.tracks.to_belt(Tg, float(clock.travel_at(t_guess)))
+            T_belt = self.tracks.to_belt(Tg, travel_guess)
             along_now = belt.along(self.sync.pose_at(T_belt, clock, now)[:3, 3])
             if along_now >= -ZONE_BEHIND_M:
                 earliest = now
@@ -252,9 +255,14 @@ class TrackingController(LineController):
         if not self.holding():
             att.result, att.reason = "empty", "grasp check: the fingers closed on nothing"
             track.state = "given_up" if track.attempts > g.retries else "open"
+            track.failed.append(T_belt)
             track.retry_after = track.detections + 1  # not where it was seen: wait for a new sighting
             self._abandon(att, start_wall, phases, release=False)
-            if track.state == "open":  # out of the camera's view at once, so the next frame can show it
+            if track.state == "open":
+                # The object is still about where the fingers closed (a grasp that slips out leaves
+                # it there): the belt stops so that it stays in the camera's view and in reach, and
+                # the arm leaves the view at once, so the next frame can show it for the retry.
+                cell.belt_stop()
                 self._go_home()
             return
         track.state = "done"

@@ -18,6 +18,10 @@ import numpy as np
 ASSOCIATION_M = 0.05  # a detection within this of a track (belt frame, floor plan) is that track
 DUPLICATE_M = 0.10  # an open track this close to one just picked: that object seen elsewhere, or a neighbour
 MAX_UNSEEN = 2  # frames in a row that should have shown a track and did not: the object is gone
+# A grasp within this of one that closed on nothing, its closing axis and approach within this
+# angle of that one's, is the same grasp (a retry goes for another).
+SAME_GRASP_M = 0.03
+SAME_GRASP_DEG = 30.0
 FORGET_BEYOND_M = 0.5  # closed tracks this far past the end of the reachable window are dropped
 
 
@@ -39,6 +43,7 @@ class Track:
     retry_after: int = 0  # after an empty grasp: attempt again only once detected this many times
     state: str = "open"
     planned: tuple = ()  # the latest sighting's planned grasps, relative to T_belt_tcp (perception)
+    failed: list = field(default_factory=list)  # belt-frame TCP poses of its grasps that closed on nothing
 
     @property
     def class_name(self) -> str:
@@ -60,6 +65,15 @@ class Track:
         T = self.T_belt_tcp.copy()
         T[:3, 3] += travel_m * self._direction
         return T
+
+    def repeats_failure(self, T_belt_tcp: np.ndarray) -> bool:
+        """Whether a grasp pose (belt frame) is one that already closed on nothing here: within
+        SAME_GRASP_M of it, its closing axis within SAME_GRASP_DEG (either sense: the jaw is
+        symmetric) and its approach too."""
+        T = np.asarray(T_belt_tcp, dtype=float)
+        cos = np.cos(np.radians(SAME_GRASP_DEG))
+        return any(np.linalg.norm(F[:3, 3] - T[:3, 3]) < SAME_GRASP_M and abs(F[:3, 1] @ T[:3, 1]) > cos
+                   and F[:3, 2] @ T[:3, 2] > cos for F in self.failed)
 
     _direction: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]), repr=False)
 
