@@ -112,3 +112,21 @@ def test_a_track_goes_to_the_most_voted_class_that_has_a_bin():
     assert track.class_among({"box", "cylinder"}) == "cylinder"
     assert track.class_among({"box", "cylinder", "other"}) == "other"
     assert track.class_among({"box"}) == "other"  # no vote for a sorted class: the vote stands
+
+
+def test_a_grasp_that_closed_on_nothing_is_recognised_turned_or_nearby_not_beside_or_across():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0)], travel_m=0.0)
+    track = book.tracks[0]
+    failed = np.diag([1.0, -1.0, -1.0, 1.0])  # top-down, closing along base y
+    failed[:3, 3] = [1.0, 0.0, 0.85]
+    track.failed.append(failed)
+    half_turn = failed @ np.diag([-1.0, -1.0, 1.0, 1.0])  # the same jaw turned about its approach
+    half_turn[:3, 3] += [0.01, 0.01, 0.0]
+    assert track.repeats_failure(half_turn)
+    beside = failed.copy()
+    beside[:3, 3] += [0.05, 0.0, 0.0]
+    assert not track.repeats_failure(beside)
+    c, s = np.cos(np.pi / 2), np.sin(np.pi / 2)
+    across = failed @ np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])  # closing along x
+    assert not track.repeats_failure(across)
