@@ -51,6 +51,7 @@ SLOW_BELT_SHARE = 0.1
 # links caught on the scenery); it is freed by a move home from where it stands.
 BLOCKED_RAD = 0.3
 FREE_STEP_RAD = 0.4
+BLIND_RETRY_DETECTIONS = 2  # a track needs this many sightings to be retried where the camera cannot see it
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
 
 
@@ -153,8 +154,8 @@ class TrackingController(LineController):
             if track.attempts > g.retries:
                 track.state = "given_up"
                 continue
-            if track.detections < track.retry_after and self.in_view(track.T_base_tcp(travel)):
-                continue  # wait for the next frame's sighting (out of the camera's view: by the last one)
+            if track.detections < track.retry_after and not self._retry_blind(track, travel):
+                continue  # wait for the next frame's sighting
             t_guess = now + INTERCEPT_GUESS_S
             limit = self._window_end(track, travel)
             if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > limit:
@@ -194,6 +195,14 @@ class TrackingController(LineController):
                 continue
             return track, att, clock, T_belt, path, t_arrive
         return None
+
+    def _retry_blind(self, track, travel_m: float) -> bool:
+        """Whether a track waiting for a sighting is tried by its last one: an object seen in
+        BLIND_RETRY_DETECTIONS frames or more whose grasp closed on nothing, now where the camera
+        cannot see it (downstream of the frame), so no sighting can come. A neighbour of a picked
+        object (which may have been that object, seen elsewhere) still waits."""
+        return bool(track.failed) and track.detections >= BLIND_RETRY_DETECTIONS \
+            and not self.in_view(track.T_base_tcp(travel_m))
 
     def _approach_height(self, grasp, Tg) -> float:
         """The TCP's height above the grasp pose before the descend: the finger tips
