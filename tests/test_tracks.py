@@ -130,3 +130,24 @@ def test_a_grasp_that_closed_on_nothing_is_recognised_turned_or_nearby_not_besid
     c, s = np.cos(np.pi / 2), np.sin(np.pi / 2)
     across = failed @ np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])  # closing along x
     assert not track.repeats_failure(across)
+
+
+def test_only_a_confirmed_track_whose_grasp_failed_is_retried_out_of_the_cameras_view():
+    from types import SimpleNamespace
+
+    from pipelines.tracking_controller import BLIND_RETRY_DETECTIONS, TrackingController
+
+    book = TrackBook(DIRECTION)
+    for k in range(BLIND_RETRY_DETECTIONS):
+        book.update([seen(1.0, 0.0 + 0.1 * k)], travel_m=0.1 * k)
+    track = book.tracks[0]
+    track.retry_after = track.detections + 1
+    unseen = SimpleNamespace(in_view=lambda T: False)  # downstream of the frame: no sighting can come
+    in_view = SimpleNamespace(in_view=lambda T: True)
+    retry = TrackingController._retry_blind
+    assert not retry(unseen, track, 0.2)  # a doubted neighbour: no failed grasp, it waits
+    track.failed.append(np.eye(4))
+    assert retry(unseen, track, 0.2)
+    assert not retry(in_view, track, 0.2)  # the next frame can show it: wait for it
+    track.detections = BLIND_RETRY_DETECTIONS - 1
+    assert not retry(unseen, track, 0.2)  # seen once: perhaps a phantom
