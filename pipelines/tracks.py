@@ -92,8 +92,13 @@ class TrackBook:
         return T
 
     def nearest(self, T_belt_tcp: np.ndarray) -> Track | None:
+        """The track within ASSOCIATION_M of a detection (belt frame), nearest first. A picked
+        track ("done": held when lifted, gone with the carry) is not among them: what is seen at
+        its place afterwards is another object (a neighbour the picked one's mask covered)."""
         best, best_d = None, ASSOCIATION_M
         for t in self.tracks:
+            if t.state == "done":
+                continue
             d = float(np.linalg.norm(t.T_belt_tcp[:2, 3] - T_belt_tcp[:2, 3]))
             if d < best_d:
                 best, best_d = t, d
@@ -113,7 +118,7 @@ class TrackBook:
                 self.tracks.append(track)
                 self.started += 1
             elif track.state != "open":
-                continue  # given up or done: remembered, not refreshed
+                continue  # given up, lost or passed: remembered, not refreshed
             else:
                 track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
             track.planned = getattr(obj, "planned", ())

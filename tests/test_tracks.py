@@ -151,3 +151,12 @@ def test_only_a_confirmed_track_whose_grasp_failed_is_retried_out_of_the_cameras
     assert not retry(in_view, track, 0.2)  # the next frame can show it: wait for it
     track.detections = BLIND_RETRY_DETECTIONS - 1
     assert not retry(unseen, track, 0.2)  # seen once: perhaps a phantom
+
+
+def test_an_object_seen_where_one_was_picked_is_a_new_track():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0)], travel_m=0.0)
+    book.tracks[0].state = "done"  # held when lifted: gone
+    book.update([seen(1.0, 0.1 + 0.02)], travel_m=0.1)  # within the gate of where it was
+    assert [t.state for t in book.tracks] == ["done", "open"]
+    assert book.ready_tracks() == [book.tracks[1]]
