@@ -12,7 +12,6 @@ import numpy as np
 from app.antipodal import WRIST_REACH_M
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.spatial import rot_z
-from pipelines.grasp_planner import CELL_MIN_WIDTH_M
 
 # The wrist (link5's housing) reaches 25 mm below the TCP in a top-down pose (measured from its
 # AABB at the pick zone): the TCP may go at most this far below an object's top, or the wrist
@@ -133,8 +132,7 @@ class PickPlanner:
         """(T_grasp, T_above, q_above) for the best of the equivalent jaw directions: the
         perceived one and its half turn (a parallel jaw is symmetric), and, when the object's
         length also fits between the open jaws with JAW_MARGIN_M to spare, the two quarter turns
-        (the jaws across the long side); none narrower than CELL_MIN_WIDTH_M (a sliver of a partial
-        view, a mug's handle seen alone). Each is kept if the arm clears the belt and bins at the
+        (the jaws across the long side). Each is kept if the arm clears the belt and bins at the
         grasp; the narrowest closure wins (across the short side: an object gripped across its
         length left the fingers far more often), then the one nearest home. (None, None, None)
         when none works.
@@ -153,10 +151,8 @@ class PickPlanner:
         for turn in turns:
             Tg = T.copy()
             Tg[:3, :3] = rot_z(turn) @ T[:3, :3]
-            width = grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m
-            if width >= CELL_MIN_WIDTH_M:
-                poses.append((Tg, width))
-        return self._best_pose(T, grasp, poses, rec) if poses else (None, None, None)
+            poses.append((Tg, grasp.width_m if abs(np.sin(turn)) < 0.5 else grasp.length_m))
+        return self._best_pose(T, grasp, poses, rec)
 
     def _best_pose(self, T: np.ndarray, grasp, poses, rec):
         """(T_grasp, T_above, q_above) for the best of ``poses`` ((T_grasp, width) each) that the
