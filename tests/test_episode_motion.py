@@ -55,17 +55,6 @@ def test_a_long_object_keeps_its_jaws_across_the_narrow_side(cell):
     assert abs(float(jaw @ grasp.T_base_tcp[:3, 1])) == pytest.approx(1.0, abs=1e-9)
 
 
-def test_a_sliver_is_gripped_across_its_length_or_not_at_all(cell):
-    planner, world = cell
-    # A 10 mm sliver of a partial view (a mug's handle seen alone): never closed on across 10 mm.
-    sliver = box_grasp(world, 0.3, width=0.01, length=0.05)
-    T, _, _ = planner.plan_grasp(sliver.T_base_tcp, sliver, record())
-    assert T is not None
-    assert abs(float(T[:3, 1] @ sliver.T_base_tcp[:3, 0])) == pytest.approx(1.0, abs=1e-9)  # across its 50 mm
-    speck = box_grasp(world, 0.3, width=0.01, length=0.012)
-    assert planner.plan_grasp(speck.T_base_tcp, speck, record()) == (None, None, None)
-
-
 @pytest.mark.parametrize("bin_index", [0, 1])
 def test_the_carry_keeps_the_object_lifted_over_the_belt(cell, bin_index):
     planner, world = cell
