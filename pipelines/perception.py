@@ -25,6 +25,7 @@ VOXEL_M = 0.003
 OUTLIER_NEIGHBOURS = 20
 OUTLIER_STD_RATIO = 2.0
 MIN_POINTS = 30
+HEMMED_M = 0.01  # clouds this close touch (the 3 mm grid, depth noise and the masks' edges)
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,10 @@ class PerceivedObject:
     # with the object wherever the top-down pose is tracked to. Empty when not planned.
     planned: tuple = ()
     class_share: float = 1.0  # the detection's (detectors.detection.Detection)
+    # Planned on its cloud with no feasible grasp, and its cloud within HEMMED_M of another
+    # object's: what the jaws would close on may be a part of that neighbour (a mug's handle
+    # detected beside its body).
+    hemmed_in: bool = False
 
 
 def object_cloud(mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
@@ -119,4 +124,17 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
                                min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
     planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family) for c in candidates)
-    return dataclasses.replace(obj, planned=planned)
+    hemmed = not planned and bool(scene) and nearest_distance(obj.points_base, np.concatenate(scene)) <= HEMMED_M
+    return dataclasses.replace(obj, planned=planned, hemmed_in=hemmed)
+
+
+def nearest_distance(points: np.ndarray, others: np.ndarray, chunk: int = 256) -> float:
+    """The smallest distance [m] between any of ``points`` (N, 3) and any of ``others`` (M, 3)."""
+    P, Q = np.asarray(points, dtype=float), np.asarray(others, dtype=float)
+    if not len(P) or not len(Q):
+        return float("inf")
+    best = np.inf
+    for k in range(0, len(Q), chunk):
+        d = ((P[:, None, :] - Q[None, k:k + chunk, :]) ** 2).sum(axis=2)
+        best = min(best, float(d.min()))
+    return float(np.sqrt(best))

@@ -156,6 +156,8 @@ class TrackingController(LineController):
                 continue
             if track.detections < track.retry_after and not self._retry_blind(track, travel):
                 continue  # wait for the next frame's sighting
+            if self.tracks.deferred(track):
+                continue  # a neighbour first
             t_guess = now + INTERCEPT_GUESS_S
             limit = self._window_end(track, travel)
             if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > limit:

@@ -44,6 +44,7 @@ class Track:
     state: str = "open"
     planned: tuple = ()  # the latest sighting's planned grasps, relative to T_belt_tcp (perception)
     failed: list = field(default_factory=list)  # belt-frame TCP poses of its grasps that closed on nothing
+    hemmed_in: bool = False  # the latest sighting's (perception.PerceivedObject.hemmed_in)
 
     @property
     def class_name(self) -> str:
@@ -122,6 +123,7 @@ class TrackBook:
             else:
                 track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
             track.planned = getattr(obj, "planned", ())
+            track.hemmed_in = bool(getattr(obj, "hemmed_in", False))
             track.votes[obj.class_name] += 1
             track.scores.append(float(obj.score))
             track.detections += 1
@@ -144,9 +146,21 @@ class TrackBook:
             if t is not picked and np.linalg.norm(t.T_belt_tcp[:2, 3] - picked.T_belt_tcp[:2, 3]) < DUPLICATE_M:
                 t.retry_after = max(t.retry_after, t.detections + 1)
 
+    def deferred(self, track: Track) -> bool:
+        """Whether ``track`` waits for a neighbour: its latest sighting had no feasible grasp with
+        its cloud touching another's (``hemmed_in``), and an open track within DUPLICATE_M is not
+        hemmed in. That one is picked first; if the hemmed-in one was a part of it (a mug's handle
+        beside its body), it leaves with it, else it is seen again without the neighbour
+        (:meth:`doubt_neighbours`) and planned afresh."""
+        return track.hemmed_in and any(
+            t is not track and not t.hemmed_in
+            and np.linalg.norm(t.T_belt_tcp[:2, 3] - track.T_belt_tcp[:2, 3]) < DUPLICATE_M
+            for t in self.open_tracks())
+
     def ready_tracks(self) -> list[Track]:
-        """Open tracks that may be attempted now: not waiting to be seen again (``retry_after``)."""
-        return [t for t in self.open_tracks() if t.detections >= t.retry_after]
+        """Open tracks that may be attempted now: not waiting to be seen again (``retry_after``)
+        nor for a neighbour (:meth:`deferred`)."""
+        return [t for t in self.open_tracks() if t.detections >= t.retry_after and not self.deferred(t)]
 
     def open_tracks(self) -> list[Track]:
         return [t for t in self.tracks if t.state == "open"]

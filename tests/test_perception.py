@@ -87,3 +87,36 @@ def test_an_object_in_two_pieces_becomes_one_detection():
     c = _detection(_rect(50, 90, 90, 140))  # 20 % of it in a: two objects side by side
     assert distinct_detections([a, c]) == [a, c]
     assert distinct_detections([]) == []
+
+
+def _block(lo, hi, step=0.005):
+    axes = [np.arange(a, b + 1e-9, step) for a, b in zip(lo, hi)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def test_nearest_distance_between_clouds():
+    from pipelines.perception import nearest_distance
+
+    a, b = _block((0, 0, 0), (0.01, 0.03, 0.05)), _block((0.017, 0, 0), (0.09, 0.08, 0.08))
+    assert nearest_distance(a, b) == pytest.approx(0.007, abs=1e-9)
+    assert nearest_distance(a, np.zeros((0, 3))) == float("inf")
+
+
+def test_an_object_with_no_feasible_grasp_touching_another_is_hemmed_in(monkeypatch):
+    """The flag the controller defers a part by (a mug's handle detected beside its body); the
+    planner stubbed out to find nothing (what it finds is test_planned_grasps.py's)."""
+    import pipelines.grasp_planner as grasp_planner
+    from app.grasp import top_down_grasp
+    from pipelines.perception import HEMMED_M, PerceivedObject, _with_planned
+
+    def obj(points):
+        centre = points.mean(axis=0)
+        return PerceivedObject("other", 0.9, points, centre, centre, np.ones(3), top_down_grasp(points), 100)
+
+    handle = obj(_block((0, 0, 0.8), (0.01, 0.03, 0.85)))
+    body = obj(_block((0.01 + HEMMED_M / 2, -0.02, 0.8), (0.09, 0.06, 0.88)))
+    far = obj(_block((0.3, 0, 0.8), (0.36, 0.06, 0.86)))
+    monkeypatch.setattr(grasp_planner, "ranked_grasps", lambda *a, **k: [])
+    assert _with_planned(handle, [handle, body, far], np.eye(4), 0.8, None).hemmed_in
+    assert not _with_planned(handle, [handle, far], np.eye(4), 0.8, None).hemmed_in
+    assert not _with_planned(handle, [handle], np.eye(4), 0.8, None).hemmed_in

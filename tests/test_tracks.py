@@ -160,3 +160,28 @@ def test_an_object_seen_where_one_was_picked_is_a_new_track():
     book.update([seen(1.0, 0.1 + 0.02)], travel_m=0.1)  # within the gate of where it was
     assert [t.state for t in book.tracks] == ["done", "open"]
     assert book.ready_tracks() == [book.tracks[1]]
+
+
+def test_a_hemmed_in_track_waits_for_its_neighbour_and_leaves_with_it():
+    Hemmed = namedtuple("Hemmed", "grasp class_name score hemmed_in")
+    book = TrackBook(DIRECTION)
+    handle = Hemmed(*seen(1.0, 0.06), True)  # no feasible grasp, its cloud touching the body's
+    book.update([handle, seen(1.0, 0.0), seen(1.0, 0.4)], travel_m=0.0)
+    part, body, far = book.tracks
+    assert part.hemmed_in and book.deferred(part) and not book.deferred(body)
+    assert book.ready_tracks() == [body, far]
+    # Picked first, the body takes its handle along: the handle's track is never seen again.
+    body.state = "done"
+    book.doubt_neighbours(body)
+    assert not book.deferred(part) and part not in book.ready_tracks()
+    for k in range(MAX_UNSEEN):
+        book.update([seen(1.0, 0.4 + 0.01 * (k + 1))], travel_m=0.01 * (k + 1), in_view=lambda T: True)
+    assert part.state == "lost" and book.ready_tracks() == [far]
+
+
+def test_hemmed_in_tracks_alone_or_side_by_side_are_not_deferred():
+    Hemmed = namedtuple("Hemmed", "grasp class_name score hemmed_in")
+    book = TrackBook(DIRECTION)
+    book.update([Hemmed(*seen(1.0, 0.0), True), Hemmed(*seen(1.0, 0.06), True), Hemmed(*seen(1.0, 0.5), True)],
+                travel_m=0.0)
+    assert not any(book.deferred(t) for t in book.tracks) and book.ready_tracks() == book.tracks
