@@ -45,7 +45,8 @@ class PerceivedObject:
     # with the object wherever the top-down pose is tracked to. Empty when not planned.
     planned: tuple = ()
     class_share: float = 1.0  # the detection's (detectors.detection.Detection)
-    # Planned on its cloud with no feasible grasp, and its cloud within HEMMED_M of another
+    # Planned on its cloud with no feasible grasp, its top-down grasp a pinch narrower than the
+    # planner's minimum (grasp_planner.CELL_MIN_WIDTH_M) and its cloud within HEMMED_M of another
     # object's: what the jaws would close on may be a part of that neighbour (a mug's handle
     # detected beside its body).
     hemmed_in: bool = False
@@ -124,7 +125,8 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
                                min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
     planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family) for c in candidates)
-    hemmed = not planned and bool(scene) and nearest_distance(obj.points_base, np.concatenate(scene)) <= HEMMED_M
+    hemmed = (not planned and obj.grasp.width_m < CELL_MIN_WIDTH_M and bool(scene)
+              and nearest_distance(obj.points_base, np.concatenate(scene)) <= HEMMED_M)
     return dataclasses.replace(obj, planned=planned, hemmed_in=hemmed)
 
 

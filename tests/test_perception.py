@@ -102,7 +102,7 @@ def test_nearest_distance_between_clouds():
     assert nearest_distance(a, np.zeros((0, 3))) == float("inf")
 
 
-def test_an_object_with_no_feasible_grasp_touching_another_is_hemmed_in(monkeypatch):
+def test_a_pinch_with_no_feasible_grasp_touching_another_object_is_hemmed_in(monkeypatch):
     """The flag the controller defers a part by (a mug's handle detected beside its body); the
     planner stubbed out to find nothing (what it finds is test_planned_grasps.py's)."""
     import pipelines.grasp_planner as grasp_planner
@@ -120,3 +120,7 @@ def test_an_object_with_no_feasible_grasp_touching_another_is_hemmed_in(monkeypa
     assert _with_planned(handle, [handle, body, far], np.eye(4), 0.8, None).hemmed_in
     assert not _with_planned(handle, [handle, far], np.eye(4), 0.8, None).hemmed_in
     assert not _with_planned(handle, [handle], np.eye(4), 0.8, None).hemmed_in
+    # An object of its own beside the body (the fallback grips it 6 cm wide) is tried as it is.
+    block = obj(_block((-0.06 - HEMMED_M / 2, 0, 0.8), (-HEMMED_M / 2, 0.06, 0.85)))
+    assert handle.grasp.width_m < 0.015 < block.grasp.width_m
+    assert not _with_planned(block, [block, handle, body], np.eye(4), 0.8, None).hemmed_in
