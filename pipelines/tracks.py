@@ -149,9 +149,9 @@ class TrackBook:
     def deferred(self, track: Track) -> bool:
         """Whether ``track`` waits for a neighbour: its latest sighting had no feasible grasp but a
         narrow pinch, its cloud touching another's (``hemmed_in``), and an open track within
-        DUPLICATE_M is not hemmed in. That one is picked first; if the hemmed-in one was a part of it (a mug's handle
-        beside its body), it leaves with it, else it is seen again without the neighbour
-        (:meth:`doubt_neighbours`) and planned afresh."""
+        DUPLICATE_M is not hemmed in. That one is picked first; if the hemmed-in one was a part
+        of it (a mug's handle beside its body), it leaves with it, else it is seen again without
+        the neighbour (:meth:`doubt_neighbours`) and planned afresh."""
         return track.hemmed_in and any(
             t is not track and not t.hemmed_in
             and np.linalg.norm(t.T_belt_tcp[:2, 3] - track.T_belt_tcp[:2, 3]) < DUPLICATE_M
