@@ -118,25 +118,25 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
 
     from pipelines.grasp_planner import CELL_MIN_WIDTH_M, ranked_grasps
 
-    scene = [o.points_base for o in others if o is not obj]
+    others_points = [o.points_base for o in others if o is not obj]
+    scene = np.concatenate(others_points) if others_points else None
     candidates = ranked_grasps(obj.points_base, np.asarray(T_base_cam)[:3, 3],
                                rng if rng is not None else np.random.default_rng(0),
-                               scene_points_base=np.concatenate(scene) if scene else None, support_z_m=support_z_m,
-                               min_width_m=CELL_MIN_WIDTH_M)
+                               scene_points_base=scene, support_z_m=support_z_m, min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
     planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family) for c in candidates)
-    hemmed = (not planned and obj.grasp.width_m < CELL_MIN_WIDTH_M and bool(scene)
-              and nearest_distance(obj.points_base, np.concatenate(scene)) <= HEMMED_M)
+    hemmed = (not planned and obj.grasp.width_m < CELL_MIN_WIDTH_M and scene is not None
+              and nearest_distance(obj.points_base, scene) <= HEMMED_M)
     return dataclasses.replace(obj, planned=planned, hemmed_in=hemmed)
 
 
-def nearest_distance(points: np.ndarray, others: np.ndarray, chunk: int = 256) -> float:
-    """The smallest distance [m] between any of ``points`` (N, 3) and any of ``others`` (M, 3)."""
+def nearest_distance(points: np.ndarray, others: np.ndarray) -> float:
+    """The smallest distance [m] between any of ``points`` (N, 3) and any of ``others`` (M, 3)
+    (Open3D's nearest-neighbour distances); inf when either is empty."""
+    import open3d as o3d
+
     P, Q = np.asarray(points, dtype=float), np.asarray(others, dtype=float)
     if not len(P) or not len(Q):
         return float("inf")
-    best = np.inf
-    for k in range(0, len(Q), chunk):
-        d = ((P[:, None, :] - Q[None, k:k + chunk, :]) ** 2).sum(axis=2)
-        best = min(best, float(d.min()))
-    return float(np.sqrt(best))
+    clouds = [o3d.geometry.PointCloud(o3d.utility.Vector3dVector(X)) for X in (P, Q)]
+    return float(np.min(np.asarray(clouds[0].compute_point_cloud_distance(clouds[1]))))
