@@ -76,10 +76,12 @@ FINGER_DEPTH_M = GRIPPER.finger_size[2]
 FINGERTIP_BEYOND_TCP_M = GRIPPER.palm_size[2] + GRIPPER.finger_size[2] - GRIPPER.tcp_depth
 PALM_SIZE_M = GRIPPER.palm_size
 PAD_MARGIN_M = 0.003  # the pads' boxes grown by this along x for collisions (their edges)
-# The arm's wrist (the IRB 4600's link-5 capsule, radius 92 mm, about the tool axis) reaches to
-# WRIST_REACH_M behind the TCP, between the fingers: the object and the scene keep out of it too
-# (deeper, the wrist pushes the object down; measured from the link's AABB at the pick zone).
-WRIST_REACH_M = 0.012
+# The arm's wrist (the IRB 4600's link-6 capsule, radius 69 mm along the tool axis, and link 5's
+# behind it) comes within 44 mm of the TCP between the fingers, at every approach the cell uses
+# (measured with PyBullet's closest points against an 18 cm box behind the TCP; checked by
+# tests/test_wrist_reach.py). The object and the scene keep WRIST_REACH_M + PAD_MARGIN_M = 38 mm
+# off it: a 6 mm margin for the depth noise of the object's top.
+WRIST_REACH_M = 0.035
 WRIST_RADIUS_M = 0.092
 WRIST_LENGTH_M = 0.3
 CONTACT_GAP_M = 0.002  # a point this far past a contact, between the open pads, is in the way

@@ -9,15 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.antipodal import WRIST_REACH_M
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.spatial import rot_z
 
-# The wrist (link5's housing) reaches 25 mm below the TCP in a top-down pose (measured from its
-# AABB at the pick zone): the TCP may go at most this far below an object's top, or the wrist
-# knocks the object over (seen: tall cylinders tipped during the descend). The grasp planner
-# keeps the same limit (app/antipodal.py).
-MAX_TCP_BELOW_TOP_M = WRIST_REACH_M
+# The top-down grasp across an object's top face (the primitives' grasp, and every object's when
+# no planned grasp is reached) puts the TCP at most this far below the object's top. The wrist
+# would allow app.antipodal.WRIST_REACH_M; the primitive scenarios' figures are measured at this
+# depth, which holds boxes and upright cylinders by their top 42 mm.
+MAX_TCP_BELOW_TOP_M = 0.012
 MIN_ARM_CLEARANCE_M = 0.01  # arm links to belt, bins and floor at the grasp configuration
 YAW_STEP_RAD = np.radians(15.0)  # jaw-yaw continuation step of the grasp planning
 CARRY_IK_STEP_M = 0.05  # continuation step of the drop pose's IK
