@@ -7,14 +7,10 @@ import pytest
 from app import antipodal
 from app.sim import BeltConfig, CellConfig, World
 from app.sim.arm import top_down_pose
+from app.spatial import rot_x
 
 ARM_LINKS = ("link3", "link4", "link5", "link6")  # what reaches down behind the tool
 PROBE_HALF_M = 0.09  # the probe box's half-size across the tool axis: the widest object the jaws take
-
-
-def _rot_x(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 @pytest.fixture(scope="module")
@@ -27,15 +23,13 @@ def _touches(world, T_tcp: np.ndarray, depth_m: float) -> bool:
     """Whether a box PROBE_HALF_M wide from the TCP back ``depth_m`` along the tool axis touches an arm link."""
     sim, body = world.sim, world.arm.body
     P, cid = sim.p, sim.id
-    index = {P.getJointInfo(body, k, physicsClientId=cid)[12].decode(): k
-             for k in range(P.getNumJoints(body, physicsClientId=cid))}
     shape = P.createCollisionShape(P.GEOM_BOX, halfExtents=[PROBE_HALF_M, PROBE_HALF_M, depth_m / 2],
                                    physicsClientId=cid)
     centre = T_tcp[:3, 3] - T_tcp[:3, 2] * depth_m / 2
     probe = P.createMultiBody(0, shape, basePosition=centre.tolist(),
                               baseOrientation=sim.matrix_to_quaternion(T_tcp[:3, :3]), physicsClientId=cid)
     try:
-        return any(P.getClosestPoints(body, probe, 0.0, linkIndexA=index[name], physicsClientId=cid)
+        return any(P.getClosestPoints(body, probe, 0.0, linkIndexA=sim.link_index(body, name), physicsClientId=cid)
                    for name in ARM_LINKS)
     finally:
         P.removeBody(probe, physicsClientId=cid)
@@ -48,7 +42,7 @@ def test_the_wrist_stays_behind_the_planners_keep_out_depth(world, along_m, acro
     belt = world.conveyor
     point = belt.point(belt.config.pick_offset_m + along_m, across_m)
     T = top_down_pose([point[0], point[1], belt.config.top_height_m + 0.1], yaw_rad)
-    T[:3, :3] = T[:3, :3] @ _rot_x(tilt_rad)
+    T[:3, :3] = T[:3, :3] @ rot_x(tilt_rad)
     result = world.arm.solver.solve(T, world.config.arm.home_q)
     assert result.success
     world.arm.reset(result.q)
