@@ -1,11 +1,20 @@
-"""Whether a detection's measured height fits its class: the sizes a cell's classes come in.
+"""Whether a detection's measured height and shape fit its class: what a cell's classes look like.
 
 A cell knows what it sorts: the built-in primitives' size ranges (app.sim.objects) and, for a
-class of object files, its models' heights at rest (app.sim.object_models) times their scale ranges. The detector's
-label is kept when the object's height above the belt, measured on its cloud, lies within its
-class's range (HEIGHT_TOLERANCE_M either side) and the class holds at least MIN_CLASS_SHARE of
-the detection's object probability; otherwise, in a cell with ``other`` bins, the object is
-``other``. A yellow brick labelled duck stands 4.7-6.4 cm; a duck 7.1-9.5 cm upright.
+class of object files, its models' heights (app.sim.object_models) at rest and in their files'
+orientation (a pose an object can keep on the belt, propped by a neighbour), times their scale
+ranges, and how flat their top surfaces are. The detector's label is kept when the object's height
+above the belt, measured on its cloud, lies within its class's range (HEIGHT_TOLERANCE_M either
+side), the class holds at least MIN_CLASS_SHARE of the detection's object probability, and, for a
+curved class (every model's top surface below CURVED_MODEL_SHARE on one plane), the cloud shows
+no flat face (its largest plane holds at most CURVED_CLOUD_SHARE of its points above the belt);
+otherwise, in a cell with ``other`` bins, the object is ``other``.
+
+The duck stands 7.1-9.5 cm upright and 5.4-7.2 cm on its side; a yellow brick the detector calls
+duck stands 4.7-6.4 cm, so height alone no longer tells them apart where the duck lies down. The
+brick's flat top does: measured on household clouds (2026-12-22), the largest plane (3 mm) held
+0.23-0.40 of an upright or lying duck's points (69 detections) and 0.48-0.63 of a brick's labelled
+duck (15), 0.50 of a prism's.
 """
 
 from __future__ import annotations
@@ -14,6 +23,9 @@ from __future__ import annotations
 # their bodies' tops), and a brick the detector calls duck stands at most 6.4 cm, a duck at least 7.1.
 HEIGHT_TOLERANCE_M = 0.003
 MIN_CLASS_SHARE = 0.6  # below this the label is the detector's guess among several classes
+CURVED_MODEL_SHARE = 0.45  # a model whose top surface has less than this on one plane is curved (the duck: 0.40)
+CURVED_CLOUD_SHARE = 0.45  # a curved class's detection with more of its cloud on one plane is not of it
+ABOVE_BELT_M = 0.005  # the shape check's cloud: its points this far above the belt
 
 
 def class_heights(classes, models=()) -> dict[str, tuple[float, float]]:
@@ -26,7 +38,7 @@ def class_heights(classes, models=()) -> dict[str, tuple[float, float]]:
     for name in classes:
         own = [m for m in models if m.class_name == name]
         if own:
-            out[name] = (min(_rest(m) * m.scale[0] for m in own), max(_rest(m) * m.scale[1] for m in own))
+            out[name] = (min(min(_poses(m)) * m.scale[0] for m in own), max(max(_poses(m)) * m.scale[1] for m in own))
             continue
         cls = OBJECT_CLASSES.get(name)
         if cls is None or cls.shape == "mesh":
@@ -40,14 +52,43 @@ def class_heights(classes, models=()) -> dict[str, tuple[float, float]]:
     return out
 
 
-def checked_class(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str) -> str:
-    """``class_name`` when the detection fits it (module docstring), else ``fallback``."""
+def curved_classes(classes, models=()) -> frozenset[str]:
+    """Those of ``classes`` made of models whose top surfaces were all measured curved (below
+    CURVED_MODEL_SHARE on one plane); a built-in class, or one with a model not measured, is not."""
+    out = set()
+    for name in classes:
+        own = [m for m in models if m.class_name == name]
+        if own and all(m.top_plane_share is not None and m.top_plane_share < CURVED_MODEL_SHARE for m in own):
+            out.add(name)
+    return frozenset(out)
+
+
+def checked_class(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str,
+                  plane_share=None, curved: frozenset[str] = frozenset()) -> str:
+    """``class_name`` when the detection fits it (module docstring), else ``fallback``.
+    plane_share: the cloud's largest plane share above the belt (app.cloud_shape), or a function
+    returning it (called only where ``class_name`` is one of ``curved`` and the rest fits)."""
     if class_name not in heights:
         return class_name
     lo, hi = heights[class_name]
-    fits = lo - HEIGHT_TOLERANCE_M <= height_m <= hi + HEIGHT_TOLERANCE_M
-    return class_name if fits and class_share >= MIN_CLASS_SHARE else fallback
+    fits = lo - HEIGHT_TOLERANCE_M <= height_m <= hi + HEIGHT_TOLERANCE_M and class_share >= MIN_CLASS_SHARE
+    if fits and class_name in curved and plane_share is not None:
+        share = plane_share() if callable(plane_share) else plane_share
+        fits = share <= CURVED_CLOUD_SHARE
+    return class_name if fits else fallback
 
 
-def _rest(model) -> float:
-    return model.rest_height_m if model.rest_height_m is not None else model.extent_m[2]
+def cloud_plane_share(points_base, belt_top_z: float) -> float:
+    """The largest plane share (app.cloud_shape) of a cloud's points ABOVE_BELT_M above the belt."""
+    import numpy as np
+
+    from app.cloud_shape import largest_plane_share
+
+    P = np.asarray(points_base, dtype=float).reshape(-1, 3)
+    return largest_plane_share(P[P[:, 2] > belt_top_z + ABOVE_BELT_M])
+
+
+def _poses(model) -> tuple[float, ...]:
+    """A model's heights at scale 1 [m]: at rest and in its file's orientation (where measured)."""
+    rest = model.rest_height_m if model.rest_height_m is not None else model.extent_m[2]
+    return (rest,) if model.file_height_m is None else (rest, model.file_height_m)

@@ -28,7 +28,7 @@ from app.sim.objects import PRIMITIVES
 from app.sim.online_trajectory import axis_limits
 from pipelines.bin_fill import BinFill
 from pipelines.carry_motion import CarryMotion
-from pipelines.class_check import checked_class, class_heights
+from pipelines.class_check import checked_class, class_heights, cloud_plane_share, curved_classes
 from pipelines.metrics import Attempt
 from pipelines.pick_planner import PickPlanner
 from pipelines.tracks import TrackBook
@@ -86,8 +86,9 @@ class LineController:
         self.rng = np.random.default_rng(0)  # the grasp planner's sampling (the controller's own)
         self.sorted_classes = {b.class_name for b in cell.bins.values()}  # classes with bins of their own
         # With `other` bins, a detection that does not fit its class goes there (pipelines/class_check.py).
-        self.heights = class_heights(self.sorted_classes - {OTHER}, scenario.objects.object_models()) \
-            if OTHER in self.sorted_classes else {}
+        models = scenario.objects.object_models()
+        self.heights = class_heights(self.sorted_classes - {OTHER}, models) if OTHER in self.sorted_classes else {}
+        self.curved = curved_classes(self.sorted_classes - {OTHER}, models)
 
     # -- perception ---------------------------------------------------------------------------
     def observe(self) -> float:
@@ -115,8 +116,9 @@ class LineController:
 
     def _checked_class(self, obj) -> str:
         """The class ``obj`` (a perceived object) is sorted as: its label if it fits it, else ``other``."""
-        return checked_class(obj.class_name, obj.class_share, obj.grasp.top_z_m - self.cell.belt_top_z,
-                             self.heights, OTHER)
+        belt = self.cell.belt_top_z
+        return checked_class(obj.class_name, obj.class_share, obj.grasp.top_z_m - belt, self.heights, OTHER,
+                             plane_share=lambda: cloud_plane_share(obj.points_base, belt), curved=self.curved)
 
     def _plans_on_cloud(self, class_name: str) -> bool:
         """Whether an object detected as ``class_name`` gets grasps planned on its cloud: all but

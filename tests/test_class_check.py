@@ -1,8 +1,10 @@
-"""A detection's label is kept only where its measured height fits its class (pipelines/class_check.py)."""
+"""A detection's label is kept only where its measured height and shape fit its class (pipelines/class_check.py)."""
 
+import numpy as np
 import pytest
 
-from pipelines.class_check import HEIGHT_TOLERANCE_M, MIN_CLASS_SHARE, checked_class, class_heights
+from pipelines.class_check import (CURVED_CLOUD_SHARE, CURVED_MODEL_SHARE, HEIGHT_TOLERANCE_M, MIN_CLASS_SHARE,
+                                   checked_class, class_heights, cloud_plane_share, curved_classes)
 from pipelines.scenario import load_scenario
 
 
@@ -14,15 +16,48 @@ def test_built_in_classes_have_the_heights_of_their_size_ranges():
     assert "duck" not in heights and "other" not in heights  # a built-in mesh, and no class at all
 
 
-def test_a_model_class_stands_as_tall_as_its_models_at_rest():
+def test_a_model_class_stands_as_tall_as_its_models_lying_in_their_file_or_at_rest():
     models = load_scenario("household").objects.object_models()
     duck = next(m for m in models if m.class_name == "duck")
-    # pybullet_data's duck lies on its side in its file and stands up: its rest height is not its file's z
-    assert duck.rest_height_m > 1.2 * duck.extent_m[2]
+    # pybullet_data's duck lies on its side in its file and stands up: its rest height is not its file's
+    assert duck.rest_height_m > 1.2 * duck.file_height_m
+    assert duck.file_height_m == pytest.approx(duck.extent_m[2], abs=0.008)  # its AABB less the hull's margins
     lo, hi = class_heights({"duck"}, models)["duck"]
-    assert lo == pytest.approx(duck.rest_height_m * 0.9) and hi == pytest.approx(duck.rest_height_m * 1.2)
+    assert lo == pytest.approx(duck.file_height_m * 0.9) and hi == pytest.approx(duck.rest_height_m * 1.2)
     lego = next(m for m in models if m.name == "lego")
-    assert lego.rest_height_m * lego.scale[1] < lo - HEIGHT_TOLERANCE_M  # a brick labelled duck is told apart
+    assert lo < lego.rest_height_m * lego.scale[1]  # a brick is as tall as a lying duck: height cannot tell them
+
+
+def test_the_duck_is_curved_and_a_brick_or_a_mug_is_not():
+    models = load_scenario("household").objects.object_models()
+    share = {m.name: m.top_plane_share for m in models}
+    assert share["duck_vhacd"] < CURVED_MODEL_SHARE
+    assert share["lego"] > 0.95 and share["jenga"] > 0.95 and share["mug"] > 0.8  # flat tops (the mug's rim)
+    assert share["prism"] is None  # a mesh file: not measured
+    assert curved_classes({"duck", "other"}, models) == {"duck"}  # "other" holds the flat brick too
+    assert curved_classes({"other"}, models) == frozenset()  # the prism is not measured: not curved
+    assert curved_classes({"box", "duck"}) == frozenset()  # no models: built-in classes are never curved
+
+
+def test_a_curved_class_label_on_a_flat_faced_cloud_goes_to_the_fallback():
+    heights, curved = {"duck": (0.054, 0.095)}, frozenset({"duck"})
+    assert checked_class("duck", 0.99, 0.062, heights, "other", CURVED_CLOUD_SHARE - 0.05, curved) == "duck"
+    assert checked_class("duck", 0.99, 0.062, heights, "other", CURVED_CLOUD_SHARE + 0.05, curved) == "other"
+    calls = []
+    assert checked_class("duck", 0.99, 0.03, heights, "other", lambda: calls.append(1) or 0.3, curved) == "other"
+    assert not calls  # too low already: the share is not measured
+    assert checked_class("duck", 0.99, 0.062, heights, "other", lambda: calls.append(1) or 0.3, curved) == "duck"
+    assert calls == [1]
+    assert checked_class("duck", 0.99, 0.062, heights, "other", 0.9) == "duck"  # not a curved class: no shape check
+
+
+def test_the_clouds_plane_share_leaves_out_the_belt():
+    u, v = np.meshgrid(np.linspace(0, 0.06, 20), np.linspace(0, 0.06, 20))
+    belt = np.column_stack([u.ravel(), v.ravel(), np.full(u.size, 0.80)])
+    d = np.random.default_rng(0).normal(size=(300, 3))
+    d[:, 2] = np.abs(d[:, 2])
+    ball = 0.03 * d / np.linalg.norm(d, axis=1, keepdims=True) + [0.03, 0.03, 0.80]
+    assert cloud_plane_share(np.vstack([belt, ball]), 0.80) < 0.3  # the belt's 400 points would make it 0.6
 
 
 def test_a_urdf_model_stands_as_tall_as_its_collision_shape_not_its_bounding_box(tmp_path):

@@ -51,7 +51,11 @@ class ObjectModel:
     horizontal extent relative to the point the body is placed at (a mesh: its centre of mass; a
     URDF: its base frame), for laying objects side by side (app.sim.objects.footprint_across_m);
     rest_height_m [m]: its height once at rest on a floor, dropped in its file's orientation (a
-    URDF, measured by settling it; a mesh: its extent in z).
+    URDF, measured by settling it; a mesh: its extent in z); file_height_m [m]: its height standing
+    in its file's orientation (a pose it can keep on a belt, propped by a neighbour: pybullet_data's
+    duck lies on its side there); top_plane_share: seen from straight above in either pose, the
+    largest share of its top surface on one plane at the middle of its scale range (app.cloud_shape;
+    a URDF's, measured by vertical rays REST_RAY_PITCH_M apart; None for a mesh, not measured).
     """
 
     name: str
@@ -69,6 +73,8 @@ class ObjectModel:
     sha256: str = ""
     footprint_centre_m: tuple[float, float] = (0.0, 0.0)
     rest_height_m: float | None = None  # at scale 1: how tall it stands once at rest from its file's orientation
+    file_height_m: float | None = None  # at scale 1: how tall it stands in its file's orientation
+    top_plane_share: float | None = None  # the flattest of its two poses' top surfaces, seen from above
 
 
 def resolve_model_path(text: str, base_dir: str | Path | None = None) -> Path:
@@ -114,10 +120,12 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
     common = dict(name=name or path.stem, class_name=class_name, path=str(path), scale=tuple(scale),
                   mass_kg=tuple(mass_kg), friction=float(friction), sha256=hashlib.sha256(content).hexdigest())
     if suffix == ".urdf":
-        extent, centre_xy, own_look, rest = _measure_urdf(path, float(np.mean(mass_kg)), float(friction),
-                                                          lambda why: refuse("path", text, why))
+        extent, centre_xy, own_look, poses = _measure_urdf(path, float(np.mean(mass_kg)), float(friction),
+                                                           float(np.mean(scale)), lambda why: refuse("path", text, why))
+        (file_height, file_share), (rest, rest_share) = poses
         model = ObjectModel(kind="urdf", extent_m=extent, own_look=own_look, footprint_centre_m=centre_xy,
-                            rest_height_m=rest, **common)
+                            rest_height_m=rest, file_height_m=file_height,
+                            top_plane_share=max(file_share, rest_share), **common)
     else:
         try:
             mesh = read_mesh(path)
@@ -135,7 +143,8 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
         model = ObjectModel(kind="mesh", extent_m=extent, centre_m=tuple(float(v) for v in centroid),
                             concave=concave, rgb=None if look.textured else look.rgb, own_look=look.own,
                             footprint_centre_m=(float(box_centre[0]), float(box_centre[1])),
-                            rest_height_m=extent[2], **common)  # a texture is drawn untinted (white)
+                            rest_height_m=extent[2], file_height_m=extent[2],
+                            **common)  # a texture is drawn untinted (white)
     narrowest = min(model.extent_m[0], model.extent_m[1])
     limit = max_object_width_m()
     if narrowest * model.scale[1] > limit:
@@ -147,13 +156,13 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
     return model
 
 
-def _measure_urdf(path: Path, mass_kg: float, friction: float,
-                  refuse) -> tuple[tuple[float, float, float], tuple[float, float], bool, float]:
+def _measure_urdf(path: Path, mass_kg: float, friction: float, scale: float, refuse) \
+        -> tuple[tuple[float, float, float], tuple[float, float], bool, tuple[tuple[float, float], ...]]:
     """(collision extent at scale 1 [m], the centre of its horizontal extent relative to the base
-    frame (2,) [m], whether its visuals carry materials, its height at rest [m]) of a one-link
-    URDF, loaded once at the origin in a throwaway physics server, then dropped on a floor with
-    ``mass_kg`` and ``friction`` as the cell gives them (a file's duck lies on its side and
-    stands up)."""
+    frame (2,) [m], whether its visuals carry materials, and (height [m], top plane share) in its
+    file's orientation and at rest; the share at ``scale``) of a one-link URDF, loaded once at the origin in a throwaway
+    physics server, then dropped on a floor with ``mass_kg`` and ``friction`` as the cell gives them
+    (a file's duck lies on its side and stands up)."""
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
@@ -175,39 +184,64 @@ def _measure_urdf(path: Path, mass_kg: float, friction: float,
         extent = tuple(float(v) for v in np.maximum(hi - lo, 0.0))
         if min(extent) <= 1e-4:
             refuse(f"a solid object (its collision shape has no volume: {' x '.join(f'{v:.3g}' for v in extent)} m)")
-        rest = _rest_height(sim, body, mass_kg, friction)
+        in_file = _top_surface(sim, body, scale)
+        at_rest = _rest_pose(sim, body, mass_kg, friction, scale)
     centre = (lo + hi) / 2
-    return extent, (float(centre[0]), float(centre[1])), own_look, rest
+    return extent, (float(centre[0]), float(centre[1])), own_look, (in_file, at_rest)
 
 
-def _rest_height(sim: BulletClient, body: int, mass_kg: float, friction: float) -> float:
-    """The height [m] of ``body``'s top above a floor (z = 0) once it has come to rest there,
-    dropped from REST_DROP_M: the highest hit of vertical rays cast REST_RAY_PITCH_M apart over its
-    footprint. Not its bounding box: that grows by the collision margin at both ends (2-4 mm for
-    a convex hull), and a hull that sinks into the floor stretches it further (the teddy's by 22 mm)."""
+def _rest_pose(sim: BulletClient, body: int, mass_kg: float, friction: float, scale: float) -> tuple[float, float]:
+    """(height [m], top plane share) of ``body`` once it has come to rest on a floor (z = 0),
+    dropped from REST_DROP_M (:func:`_top_surface`)."""
     p = sim.p
     floor = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=sim.id), physicsClientId=sim.id)
     p.changeDynamics(floor, -1, lateralFriction=0.8, physicsClientId=sim.id)
     finish_body(sim, body, mass_kg, friction, REST_DROP_M, box_inertia=True)
     for _ in range(REST_SETTLE_STEPS):
         p.stepSimulation(physicsClientId=sim.id)
-    lo, hi = (np.array(v) for v in p.getAABB(body, -1, physicsClientId=sim.id))
-    X, Y = np.meshgrid(np.arange(lo[0], hi[0] + REST_RAY_PITCH_M, REST_RAY_PITCH_M),
-                       np.arange(lo[1], hi[1] + REST_RAY_PITCH_M, REST_RAY_PITCH_M))
+    return _top_surface(sim, body, scale, 0.0)
+
+
+def _top_surface(sim: BulletClient, body: int, scale: float, bottom_z: float | None = None) -> tuple[float, float]:
+    """(height of ``body``'s top above ``bottom_z`` [m] (None: above its own lowest point), the
+    largest plane share of its top surface at ``scale``) as vertical rays cast REST_RAY_PITCH_M
+    apart (at that scale) over its footprint hit it (down from above; up from below for its lowest point); the
+    share counts the hits more than TOP_SURFACE_ABOVE_M above the bottom at that scale (as the
+    cell's clouds leave out the belt).
+    Not its bounding box: that grows by the collision margin at both ends (2-4 mm for a convex
+    hull), and a hull that sinks into the floor stretches it further (the teddy's by 22 mm)."""
+    from app.cloud_shape import largest_plane_share
+
+    lo, hi = (np.array(v) for v in sim.p.getAABB(body, -1, physicsClientId=sim.id))
+    pitch = REST_RAY_PITCH_M / scale  # REST_RAY_PITCH_M apart at that scale
+    X, Y = np.meshgrid(np.arange(lo[0], hi[0] + pitch, pitch), np.arange(lo[1], hi[1] + pitch, pitch))
     xy = np.column_stack([X.ravel(), Y.ravel()])
-    top = 0.0
+    above = _ray_hits(sim, body, xy, hi[2] + 0.01, lo[2] - 0.01)
+    if not len(above):
+        return float(hi[2] - lo[2]), 1.0
+    if bottom_z is None:
+        below = _ray_hits(sim, body, xy, lo[2] - 0.01, hi[2] + 0.01)
+        bottom_z = float(below[:, 2].min()) if len(below) else float(lo[2])
+    top = float(above[:, 2].max() - bottom_z)
+    return top, largest_plane_share(scale * above[scale * (above[:, 2] - bottom_z) > TOP_SURFACE_ABOVE_M])
+
+
+def _ray_hits(sim: BulletClient, body: int, xy: np.ndarray, from_z: float, to_z: float) -> np.ndarray:
+    """Where vertical rays at ``xy`` (N, 2), cast from ``from_z`` to ``to_z``, first hit ``body``: (M, 3) [m]."""
+    points = []
     for k in range(0, len(xy), RAYS_PER_BATCH):
         chunk = xy[k:k + RAYS_PER_BATCH]
-        starts = np.column_stack([chunk, np.full(len(chunk), hi[2] + 0.01)])
-        ends = np.column_stack([chunk, np.zeros(len(chunk))])
-        hits = p.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=sim.id)
-        top = max([top] + [h[3][2] for h in hits if h[0] == body])
-    return float(top) if top > 0 else float(hi[2] - lo[2])
+        starts = np.column_stack([chunk, np.full(len(chunk), from_z)])
+        ends = np.column_stack([chunk, np.full(len(chunk), to_z)])
+        hits = sim.p.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=sim.id)
+        points += [h[3] for h in hits if h[0] == body]
+    return np.asarray(points, dtype=float).reshape(-1, 3)
 
 
 REST_DROP_M = 0.005  # the rest height's drop onto the floor
 REST_SETTLE_STEPS = 480  # 2 s at the client's 240 Hz
-REST_RAY_PITCH_M = 0.002  # the rest height's ray grid
+REST_RAY_PITCH_M = 0.002  # the rest height's ray grid, at the model's middle scale
+TOP_SURFACE_ABOVE_M = 0.005  # the top plane share leaves out what lies this low
 RAYS_PER_BATCH = 16384  # PyBullet's limit for one rayTestBatch
 
 
