@@ -11,10 +11,9 @@ no flat face (its largest plane holds at most CURVED_CLOUD_SHARE of its points a
 otherwise, in a cell with ``other`` bins, the object is ``other``.
 
 The duck stands 7.1-9.5 cm upright and 5.4-7.2 cm on its side; a yellow brick the detector calls
-duck stands 4.7-6.4 cm, so height alone no longer tells them apart where the duck lies down. The
-brick's flat top does: measured on household clouds (2026-12-22), the largest plane (3 mm) held
-0.23-0.40 of an upright or lying duck's points (69 detections) and 0.48-0.63 of a brick's labelled
-duck (15), 0.50 of a prism's.
+duck stands 4.7-6.4 cm, so height alone cannot tell a lying duck from it. The brick's flat top
+can: on household clouds the largest plane (3 mm) held 0.23-0.42 of a duck's points, upright or
+lying (330 detections), 0.43-0.63 of a brick's labelled duck (52) and 0.50-0.64 of a prism's.
 """
 
 from __future__ import annotations
