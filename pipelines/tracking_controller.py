@@ -200,11 +200,14 @@ class TrackingController(LineController):
 
     def _retry_blind(self, track, travel_m: float) -> bool:
         """Whether a track waiting for a sighting is tried by its last one: an object seen in
-        BLIND_RETRY_DETECTIONS frames or more whose grasp closed on nothing, now where the camera
-        cannot see it (downstream of the frame), so no sighting can come. A neighbour of a picked
-        object (which may have been that object, seen elsewhere) still waits."""
-        return bool(track.failed) and track.detections >= BLIND_RETRY_DETECTIONS \
-            and not self.in_view(track.T_base_tcp(travel_m))
+        BLIND_RETRY_DETECTIONS frames or more, now where the camera cannot see it (downstream of
+        the frame), so no sighting can come, whose grasp closed on nothing or which stood beside an
+        object just picked (a neighbour the pick may have moved, or that object seen elsewhere: the
+        finger check tells). A part (``hemmed_in``: a mug's handle seen apart) leaves with its whole
+        and is not tried."""
+        if track.detections < BLIND_RETRY_DETECTIONS or self.in_view(track.T_base_tcp(travel_m)):
+            return False
+        return bool(track.failed) or not track.hemmed_in
 
     def _approach_height(self, grasp, Tg) -> float:
         """The TCP's height above the grasp pose before the descend: the finger tips

@@ -132,7 +132,7 @@ def test_a_grasp_that_closed_on_nothing_is_recognised_turned_or_nearby_not_besid
     assert not track.repeats_failure(across)
 
 
-def test_only_a_confirmed_track_whose_grasp_failed_is_retried_out_of_the_cameras_view():
+def test_a_confirmed_track_that_failed_or_stood_beside_a_pick_is_tried_out_of_the_cameras_view():
     from types import SimpleNamespace
 
     from pipelines.tracking_controller import BLIND_RETRY_DETECTIONS, TrackingController
@@ -145,7 +145,10 @@ def test_only_a_confirmed_track_whose_grasp_failed_is_retried_out_of_the_cameras
     unseen = SimpleNamespace(in_view=lambda T: False)  # downstream of the frame: no sighting can come
     in_view = SimpleNamespace(in_view=lambda T: True)
     retry = TrackingController._retry_blind
-    assert not retry(unseen, track, 0.2)  # a doubted neighbour: no failed grasp, it waits
+    assert retry(unseen, track, 0.2)  # a doubted neighbour the camera can no longer show
+    assert not retry(in_view, track, 0.2)  # the next frame can show it: wait for it
+    track.hemmed_in = True
+    assert not retry(unseen, track, 0.2)  # a part seen beside its whole leaves with it
     track.failed.append(np.eye(4))
     assert retry(unseen, track, 0.2)
     assert not retry(in_view, track, 0.2)  # the next frame can show it: wait for it
