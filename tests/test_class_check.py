@@ -3,8 +3,16 @@
 import numpy as np
 import pytest
 
-from pipelines.class_check import (CURVED_CLOUD_SHARE, CURVED_MODEL_SHARE, HEIGHT_TOLERANCE_M, MIN_CLASS_SHARE,
-                                   checked_class, class_heights, cloud_plane_share, curved_classes)
+from pipelines.class_check import (
+    CURVED_CLOUD_SHARE,
+    CURVED_MODEL_SHARE,
+    HEIGHT_TOLERANCE_M,
+    MIN_CLASS_SHARE,
+    checked_class,
+    class_heights,
+    cloud_plane_share,
+    curved_classes,
+)
 from pipelines.scenario import load_scenario
 
 

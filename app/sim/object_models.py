@@ -159,10 +159,10 @@ def measure_model(text: str, class_name: str, scale: tuple[float, float], mass_k
 def _measure_urdf(path: Path, mass_kg: float, friction: float, scale: float, refuse) \
         -> tuple[tuple[float, float, float], tuple[float, float], bool, tuple[tuple[float, float], ...]]:
     """(collision extent at scale 1 [m], the centre of its horizontal extent relative to the base
-    frame (2,) [m], whether its visuals carry materials, and (height [m], top plane share) in its
-    file's orientation and at rest; the share at ``scale``) of a one-link URDF, loaded once at the origin in a throwaway
-    physics server, then dropped on a floor with ``mass_kg`` and ``friction`` as the cell gives them
-    (a file's duck lies on its side and stands up)."""
+    frame (2,) [m], whether its visuals carry materials, and (height [m], top plane share at
+    ``scale``) in its file's orientation and at rest) of a one-link URDF, loaded once at the
+    origin in a throwaway physics server, then dropped on a floor with ``mass_kg`` and
+    ``friction`` as the cell gives them (a file's duck lies on its side and stands up)."""
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
@@ -205,11 +205,11 @@ def _rest_pose(sim: BulletClient, body: int, mass_kg: float, friction: float, sc
 def _top_surface(sim: BulletClient, body: int, scale: float, bottom_z: float | None = None) -> tuple[float, float]:
     """(height of ``body``'s top above ``bottom_z`` [m] (None: above its own lowest point), the
     largest plane share of its top surface at ``scale``) as vertical rays cast REST_RAY_PITCH_M
-    apart (at that scale) over its footprint hit it (down from above; up from below for its lowest point); the
-    share counts the hits more than TOP_SURFACE_ABOVE_M above the bottom at that scale (as the
-    cell's clouds leave out the belt).
-    Not its bounding box: that grows by the collision margin at both ends (2-4 mm for a convex
-    hull), and a hull that sinks into the floor stretches it further (the teddy's by 22 mm)."""
+    apart (at that scale) over its footprint hit it, down from above (up from below for its
+    lowest point); the share counts the hits more than TOP_SURFACE_ABOVE_M above the bottom at
+    that scale (as the cell's clouds leave out the belt). Not its bounding box: that grows by the
+    collision margin at both ends (2-4 mm for a convex hull), and a hull that sinks into the floor
+    stretches it further (the teddy's by 22 mm)."""
     from app.cloud_shape import largest_plane_share
 
     lo, hi = (np.array(v) for v in sim.p.getAABB(body, -1, physicsClientId=sim.id))
