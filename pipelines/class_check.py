@@ -1,19 +1,21 @@
 """Whether a detection's measured height and shape fit its class: what a cell's classes look like.
 
 A cell knows what it sorts: the built-in primitives' size ranges (app.sim.objects) and, for a
-class of object files, its models' heights (app.sim.object_models) at rest and in their files'
-orientation (a pose an object can keep on the belt, propped by a neighbour), times their scale
-ranges, and how flat their top surfaces are. The detector's label is kept when the object's height
-above the belt, measured on its cloud, lies within its class's range (HEIGHT_TOLERANCE_M either
+class of object files, its models' heights (app.sim.object_models) from the lowest of their
+poses at rest and in their files' orientation (a pose an object can keep on the belt, propped by a
+neighbour) to their longest side (tilted against a neighbour), times their scale ranges, and how
+flat their top surfaces are. The detector's label is kept when the object's height above the
+belt, measured on its cloud, lies within its class's range (HEIGHT_TOLERANCE_M either
 side), the class holds at least MIN_CLASS_SHARE of the detection's object probability, and, for a
 curved class (every model's top surface below CURVED_MODEL_SHARE on one plane), the cloud shows
 no flat face (its largest plane holds at most CURVED_CLOUD_SHARE of its points above the belt);
 otherwise, in a cell with ``other`` bins, the object is ``other``.
 
-The duck stands 7.1-9.5 cm upright and 5.4-7.2 cm on its side; a yellow brick the detector calls
-duck stands 4.7-6.4 cm, so height alone cannot tell a lying duck from it. The brick's flat top
-can: on household clouds the largest plane (3 mm) held 0.23-0.42 of a duck's points, upright or
-lying (330 detections), 0.43-0.63 of a brick's labelled duck (52) and 0.50-0.64 of a prism's.
+The duck stands 7.1-9.5 cm upright, 5.4-7.2 cm on its side and up to 10.9 cm tilted; a yellow
+brick the detector calls duck stands 4.7-6.4 cm, so height alone cannot tell a lying duck from
+it. The brick's flat top can: on household clouds the largest plane (3 mm) held 0.23-0.42 of a
+duck's points, upright or lying (330 detections), 0.43-0.63 of a brick's labelled duck (52) and
+0.50-0.64 of a prism's.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ def class_heights(classes, models=()) -> dict[str, tuple[float, float]]:
     for name in classes:
         own = [m for m in models if m.class_name == name]
         if own:
-            out[name] = (min(min(_poses(m)) * m.scale[0] for m in own), max(max(_poses(m)) * m.scale[1] for m in own))
+            out[name] = (min(min(_poses(m)) * m.scale[0] for m in own), max(_tallest(m) * m.scale[1] for m in own))
             continue
         cls = OBJECT_CLASSES.get(name)
         if cls is None or cls.shape == "mesh":
@@ -85,6 +87,12 @@ def cloud_plane_share(points_base, belt_top_z: float) -> float:
 
     P = np.asarray(points_base, dtype=float).reshape(-1, 3)
     return largest_plane_share(P[P[:, 2] > belt_top_z + ABOVE_BELT_M])
+
+
+def _tallest(model) -> float:
+    """The tallest a model stands at scale 1 [m]: upright, in its file's pose, or leaning on a
+    neighbour as tall as its longest side (its extent's largest)."""
+    return max(*_poses(model), *model.extent_m)
 
 
 def _poses(model) -> tuple[float, ...]:

@@ -31,7 +31,8 @@ def test_a_model_class_stands_as_tall_as_its_models_lying_in_their_file_or_at_re
     assert duck.rest_height_m > 1.2 * duck.file_height_m
     assert duck.file_height_m == pytest.approx(duck.extent_m[2], abs=0.008)  # its AABB less the hull's margins
     lo, hi = class_heights({"duck"}, models)["duck"]
-    assert lo == pytest.approx(duck.file_height_m * 0.9) and hi == pytest.approx(duck.rest_height_m * 1.2)
+    assert lo == pytest.approx(duck.file_height_m * 0.9) and hi == pytest.approx(max(duck.extent_m) * 1.2)
+    assert hi > duck.rest_height_m * 1.2  # tilted against a neighbour, a duck stands taller than upright
     lego = next(m for m in models if m.name == "lego")
     assert lo < lego.rest_height_m * lego.scale[1]  # a brick is as tall as a lying duck: height cannot tell them
 
