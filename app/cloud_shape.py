@@ -3,7 +3,8 @@
 A brick, a prism or a box shows flat faces: from the cell's camera, half or more of the points
 above the belt lie within a few millimetres of one plane. A curved object (a duck, a ball) has no
 such face: its largest plane holds a third of its points. The plane is found by RANSAC: planes
-through three points drawn with a fixed seed, so the same cloud always gives the same share.
+through three points drawn with a fixed seed, so the same cloud always gives the same share
+(Open3D's segment_plane draws from one process-wide generator: episodes would not repeat).
 """
 
 from __future__ import annotations

@@ -20,6 +20,10 @@ duck's points, upright or lying (330 detections), 0.43-0.63 of a brick's labelle
 
 from __future__ import annotations
 
+import numpy as np
+
+from app.cloud_shape import largest_plane_share
+
 # The cloud's top lies 0-2 mm below the object's (measured on 74 household detections against
 # their bodies' tops), and a brick the detector calls duck stands at most 6.4 cm, a duck at least 7.1.
 HEIGHT_TOLERANCE_M = 0.003
@@ -37,7 +41,7 @@ def class_heights(classes, models=()) -> dict[str, tuple[float, float]]:
 
     out = {}
     for name in classes:
-        own = [m for m in models if m.class_name == name]
+        own = _models_of(name, models)
         if own:
             out[name] = (min(min(_poses(m)) * m.scale[0] for m in own), max(_tallest(m) * m.scale[1] for m in own))
             continue
@@ -58,7 +62,7 @@ def curved_classes(classes, models=()) -> frozenset[str]:
     CURVED_MODEL_SHARE on one plane); a built-in class, or one with a model not measured, is not."""
     out = set()
     for name in classes:
-        own = [m for m in models if m.class_name == name]
+        own = _models_of(name, models)
         if own and all(m.top_plane_share is not None and m.top_plane_share < CURVED_MODEL_SHARE for m in own):
             out.add(name)
     return frozenset(out)
@@ -81,12 +85,12 @@ def checked_class(class_name: str, class_share: float, height_m: float, heights:
 
 def cloud_plane_share(points_base, belt_top_z: float) -> float:
     """The largest plane share (app.cloud_shape) of a cloud's points ABOVE_BELT_M above the belt."""
-    import numpy as np
-
-    from app.cloud_shape import largest_plane_share
-
     P = np.asarray(points_base, dtype=float).reshape(-1, 3)
     return largest_plane_share(P[P[:, 2] > belt_top_z + ABOVE_BELT_M])
+
+
+def _models_of(class_name: str, models) -> list:
+    return [m for m in models if m.class_name == class_name]
 
 
 def _tallest(model) -> float:

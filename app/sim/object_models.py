@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.cloud_shape import largest_plane_share
 from app.sim.client import BulletClient, native_output_silenced
 from app.sim.config import JAW_MARGIN_M, JAW_OPENING_M
 from app.sim.mesh_file import MESH_SUFFIXES, obj_look, read_mesh, write_obj
@@ -210,8 +211,6 @@ def _top_surface(sim: BulletClient, body: int, scale: float, bottom_z: float | N
     that scale (as the cell's clouds leave out the belt). Not its bounding box: that grows by the
     collision margin at both ends (2-4 mm for a convex hull), and a hull that sinks into the floor
     stretches it further (the teddy's by 22 mm)."""
-    from app.cloud_shape import largest_plane_share
-
     lo, hi = (np.array(v) for v in sim.p.getAABB(body, -1, physicsClientId=sim.id))
     pitch = REST_RAY_PITCH_M / scale  # REST_RAY_PITCH_M apart at that scale
     X, Y = np.meshgrid(np.arange(lo[0], hi[0] + pitch, pitch), np.arange(lo[1], hi[1] + pitch, pitch))
