@@ -99,12 +99,18 @@ SUPPORT_SCALE_M = 0.01
 SCENE_SCALE_M = 0.02
 WEIGHTS = {"antipodality": 0.4, "centring": 0.3, "support_clearance": 0.1, "scene_clearance": 0.2}
 MIN_POINTS = 10
+# The jaws go in open wider than the checked opening where nothing is in the way: each finger
+# up to this much more [m], the widest step whose pads meet no scene point, at most
+# OBJECT_COLLISION_POINTS of the object's own, and keep the tips above the support plane.
+OPENING_STEPS_M = (0.005, 0.01, 0.015, 0.02, 0.03, 0.045)
 
 
 @dataclass(frozen=True)
 class GraspCandidate:
     """One parallel-jaw grasp: T_base_tcp (4, 4) (z approach, y closing), the contacts' separation
-    width_m [m], the weighted score, the terms by name and the family ("antipodal" or "top_down")."""
+    width_m [m], the weighted score, the terms by name, the family ("antipodal" or "top_down"),
+    and opening_m: how far [m] each finger may stand open from the TCP on the way in (the checked
+    opening, widened by up to the largest of OPENING_STEPS_M while its pads stay clear)."""
 
     T_base_tcp: np.ndarray
     width_m: float
@@ -112,6 +118,7 @@ class GraspCandidate:
     terms: dict[str, float] = field(default_factory=dict)
     family: str = "antipodal"
     feasible: bool = True
+    opening_m: float = float("nan")
 
     @property
     def tilt_deg(self) -> float:
@@ -259,6 +266,31 @@ def _columns_enter(q, drop, depth, boxes):
     return hit
 
 
+def _free_opening(q, drop, depth, q_scene, depth_scene, open_w, width, feasible, tip_height_of):
+    """(C,): each finger's opening [m] from the TCP: half the checked opening ``open_w``, widened
+    step by step (OPENING_STEPS_M, the full stroke at most) while the pads' boxes, each point with
+    its column, meet at most OBJECT_COLLISION_POINTS object points (``q``, ``depth``) and no scene
+    point (``q_scene``, ``depth_scene``, or None), and ``tip_height_of(k, opening_w)`` (the lowest
+    fingertip's height above the support plane for candidates ``k``) stays at least
+    MIN_SUPPORT_CLEARANCE_M; only ``feasible`` candidates are widened. The boxes only grow
+    outwards with the opening: the first step that fails ends the widening."""
+    opening = open_w / 2
+    going = np.asarray(feasible, bool).copy()
+    for extra in OPENING_STEPS_M:
+        k = np.flatnonzero(going)
+        if not len(k):
+            break
+        wide = np.minimum(open_w[k] + 2 * extra, MAX_WIDTH_M)
+        pads = [(lo, hi) for lo, hi in _gripper_boxes(wide, width[k])[:2]]
+        ok = _columns_enter(tuple(a[:, k] for a in q), drop[k], depth, pads).sum(axis=0) <= OBJECT_COLLISION_POINTS
+        if q_scene is not None:
+            ok &= ~_columns_enter(tuple(a[:, k] for a in q_scene), drop[k], depth_scene, pads).any(axis=0)
+        ok &= tip_height_of(k, wide) >= MIN_SUPPORT_CLEARANCE_M - 1e-9
+        opening[k[ok]] = wide[ok] / 2
+        going[k[~ok]] = False
+    return opening
+
+
 def _inside(q, lo, hi):
     """(N, C): whether points q lie in the box lo..hi (each (C, 3))."""
     return ((q[0] >= lo[None, :, 0]) & (q[0] <= hi[None, :, 0]) & (q[1] >= lo[None, :, 1]) & (q[1] <= hi[None, :, 1])
@@ -276,9 +308,9 @@ def _evaluate(R, origin, widths, families, pts, nrm, scene, support_z_m, cone_ra
     open_w = np.minimum(np.asarray(widths, dtype=float) + PREGRASP_MARGIN_M, max_w)
     tip, hx = FINGERTIP_BEYOND_TCP_M, FINGER_WIDTH_M / 2
 
-    def lowest_tip(origin, open_w):
-        return (origin[:, 2] + tip * R[:, 2, 2] - hx * np.abs(R[:, 2, 0])
-                - (open_w / 2 + FINGER_THICKNESS_M) * np.abs(R[:, 2, 1]))
+    def lowest_tip(origin, open_w, k=slice(None)):
+        return (origin[k, 2] + tip * R[k, 2, 2] - hx * np.abs(R[k, 2, 0])
+                - (open_w / 2 + FINGER_THICKNESS_M) * np.abs(R[k, 2, 1]))
 
     # Back off along the approach until the fingertips clear the support plane.
     deficit = support_z_m + MIN_SUPPORT_CLEARANCE_M - lowest_tip(origin, open_w)
@@ -333,6 +365,7 @@ def _evaluate(R, origin, widths, families, pts, nrm, scene, support_z_m, cone_ra
     obj_hits = (_columns_enter(q, drop, depth, boxes[:2]) | _inside(q, *boxes[2])).sum(axis=0)
     near = scene[np.linalg.norm(scene - pts.mean(axis=0), axis=1) <= SCENE_RADIUS_M]
     scene_hits, scene_gap = np.zeros(C, int), np.full(C, np.inf)
+    qs = depth_s = None
     if len(near):
         qs = _in_frames(near, origin, R)
         depth_s = np.maximum(near[:, 2] - support_z_m, 0.0)
@@ -353,6 +386,8 @@ def _evaluate(R, origin, widths, families, pts, nrm, scene, support_z_m, cone_ra
     antipodal = np.array([f == "antipodal" for f in families])
     feasible = (found & (width >= min_w) & (width <= max_w - 1e-9) & (tip_height >= MIN_SUPPORT_CLEARANCE_M - 1e-9)
                 & (obj_hits <= OBJECT_COLLISION_POINTS) & (scene_hits == 0) & (~antipodal | (worst <= cone_rad)))
+    opening = _free_opening(q, drop, depth, qs, depth_s, open_w, width, feasible,
+                            tip_height_of=lambda k, w: lowest_tip(origin, w, k) - support_z_m)
     out = []
     for c in range(C):
         T = np.eye(4)
@@ -360,7 +395,8 @@ def _evaluate(R, origin, widths, families, pts, nrm, scene, support_z_m, cone_ra
         named = {k: float(v[c]) for k, v in terms.items()}
         named.update(contact_angle_deg=float(np.degrees(worst[c])), fingertip_height_m=float(tip_height[c]),
                      object_collisions=float(obj_hits[c]), scene_collisions=float(scene_hits[c]))
-        out.append(GraspCandidate(T, float(width[c]), float(score[c]), named, families[c], bool(feasible[c])))
+        out.append(GraspCandidate(T, float(width[c]), float(score[c]), named, families[c], bool(feasible[c]),
+                                  float(opening[c])))
     return out
 
 

@@ -41,8 +41,9 @@ class PerceivedObject:
     grasp: GraspPose
     pixels: int  # mask pixels used
     # Grasps planned on the cloud (pipelines/grasp_planner.py), best first, each as
-    # (T_top_down_to_tcp (4, 4), width [m], family): relative to ``grasp.T_base_tcp``, so they move
-    # with the object wherever the top-down pose is tracked to. Empty when not planned.
+    # (T_top_down_to_tcp (4, 4), width [m], family, opening [m]: how far each finger may stand open,
+    # app.antipodal.GraspCandidate.opening_m): relative to ``grasp.T_base_tcp``, so they move with
+    # the object wherever the top-down pose is tracked to. Empty when not planned.
     planned: tuple = ()
     class_share: float = 1.0  # the detection's (detectors.detection.Detection)
     # Planned on its cloud with no feasible grasp, its top-down grasp a pinch narrower than the
@@ -124,7 +125,7 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
                                rng if rng is not None else np.random.default_rng(0),
                                scene_points_base=scene, support_z_m=support_z_m, min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
-    planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family) for c in candidates)
+    planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family, float(c.opening_m)) for c in candidates)
     hemmed = (not planned and obj.grasp.width_m < CELL_MIN_WIDTH_M and scene is not None
               and nearest_distance(obj.points_base, scene) <= HEMMED_M)
     return dataclasses.replace(obj, planned=planned, hemmed_in=hemmed)

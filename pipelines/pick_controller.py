@@ -49,6 +49,9 @@ REST_MAX_STEPS = 360  # 1.5 s: a wrist axis lagging its path may need that long
 # open the rest of the way (measured, default cell: 5 mm after 5 physics steps, 0.02 s; the whole
 # opening to rest took 55 steps).
 RELEASE_CLEAR_M = 0.005
+# A planned grasp's finger opening narrower than the usual one by at most this [m] is the same
+# opening (the planner's stroke is the gripper's in float32).
+OPENING_TOLERANCE_M = 1e-4
 PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
 RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
 RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
@@ -99,11 +102,15 @@ class LineController:
         self.log.phase = "perceive"
         seen = self.cell.detect()
         # Each object once (a part seen beside its whole, an object in two pieces, a mask over
-        # touching objects: pipelines/masks.py), then only those not cut off by the frame (wait for them).
-        whole = [d for d in distinct_detections(seen.detections) if not touches_edge(d.mask)]
+        # touching objects: pipelines/masks.py); those cut off by the frame start no track (wait
+        # for them) but tell that a track there is still on the belt (TrackBook.update).
+        distinct = distinct_detections(seen.detections)
+        whole = [d for d in distinct if not touches_edge(d.mask)]
         perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m,
                              plan_for=self._plans_on_cloud, relabel=self._checked_class if self.heights else None,
                              support_z_m=float(self.cell.belt.pick_point[2]), rng=self.rng)
+        cut_off = [d for d in distinct if touches_edge(d.mask)]
+        partial = perceive(cut_off, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m) if cut_off else []
         self.log.overlay = list(seen.detections)
         belt = self.cell.belt
         in_zone = [o for o in perceived
@@ -111,7 +118,7 @@ class LineController:
                    and -self.track_from_m <= belt.along(o.grasp.T_base_tcp[:3, 3]) <= ZONE_AHEAD_M
                    and abs(belt.across(o.grasp.T_base_tcp[:3, 3])) <= belt.width_m / 2]
         self.view = (np.asarray(seen.K), seen.depth_m.shape)
-        self.tracks.update(in_zone, seen.travel_m, self.in_view)
+        self.tracks.update(in_zone, seen.travel_m, self.in_view, partial=partial)
         return seen.travel_m
 
     def _checked_class(self, obj) -> str:
@@ -157,6 +164,14 @@ class LineController:
         att.phases_s_sim = phases
         self.log.overlay = []
         self.log.attempt(att)
+
+    def approach_opening(self, att: Attempt, usual_m: float) -> float:
+        """Each finger's opening [m] on the way in: ``usual_m`` within the stroke, or the planned
+        grasp's own (``att.jaw_opening_m``, where its pads stay clear of the neighbours' clouds;
+        PickPlanner.plan) where that is narrower by more than OPENING_TOLERANCE_M."""
+        usual = min(self.cell.gripper_travel_m, usual_m)
+        planned = att.jaw_opening_m
+        return float(planned) if np.isfinite(planned) and planned < usual - OPENING_TOLERANCE_M else float(usual)
 
     def holding(self) -> bool:
         """The finger opening after a close: fully closed means nothing is between them."""

@@ -54,14 +54,15 @@ class PickPlanner:
     def plan(self, T_seen: np.ndarray, grasp, planned, rec):
         """(T_grasp, T_above, q_above) for an object whose top-down grasp is perceived at
         ``T_seen`` (where the object is now): the first of its ``planned`` grasps (each
-        (T_top_down_to_tcp, width, family), pipelines/perception.py) the arm reaches, else the
-        top-down grasp's best jaw direction (:meth:`plan_grasp`)."""
-        for T_rel, width, family in planned:
+        (T_top_down_to_tcp, width, family, opening), pipelines/perception.py) the arm reaches, else
+        the top-down grasp's best jaw direction (:meth:`plan_grasp`). ``rec.jaw_opening_m``: the
+        planned grasp's finger opening, NaN for the top-down one (the controller's own)."""
+        for T_rel, width, family, opening in planned:
             Tg, Ta, q = self._plan_tilted(self.planned_pose(np.asarray(T_seen) @ T_rel), grasp, width, rec)
             if Tg is not None:
-                rec.grasp_family = family
+                rec.grasp_family, rec.jaw_opening_m = family, float(opening)
                 return Tg, Ta, q
-        rec.grasp_family = ""
+        rec.grasp_family, rec.jaw_opening_m = "", float("nan")
         return self.plan_grasp(self.grasp_pose_from(T_seen, grasp), grasp, rec)
 
     def planned_pose(self, T_base_tcp: np.ndarray) -> np.ndarray:

@@ -44,6 +44,10 @@ CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
 LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
 INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept (the planner refines it; the mean learns it)
+# The quickest intercept the cell makes (household episodes: 0.44 s at the least of
+# 606, 0.48 s the 5th percentile): a track that would leave its window before a follow after this
+# one could end is not planned.
+INTERCEPT_MIN_S = 0.4
 # A belt reading slower than this share of its speed stands (the encoder's noise aside): an object
 # upstream of the zone is not waited for (its arrival time would be the noise's).
 SLOW_BELT_SHARE = 0.1
@@ -158,10 +162,10 @@ class TrackingController(LineController):
                 continue  # wait for the next frame's sighting
             if self.tracks.deferred(track):
                 continue  # a neighbour first
-            t_guess = now + INTERCEPT_GUESS_S
             limit = self._window_end(track, travel)
-            if belt.along(track.T_base_tcp(float(clock.travel_at(t_guess + follow_s)))[:3, 3]) > limit:
+            if belt.along(track.T_base_tcp(float(clock.travel_at(now + INTERCEPT_MIN_S + follow_s)))[:3, 3]) > limit:
                 continue  # gone before a follow could end
+            t_guess = now + INTERCEPT_GUESS_S
             att = self.new_attempt(track)
             travel_guess = float(clock.travel_at(t_guess))
             T_seen = track.T_base_tcp(travel_guess)
@@ -234,7 +238,7 @@ class TrackingController(LineController):
         h = self._approach_height(track.grasp, self.sync.pose_at(T_belt, clock, t_arrive))
         t = cell.time_s
         self.log.phase = "intercept"
-        cell.gripper_preset(min(cell.gripper_travel_m, self._jaw_opening(track.grasp)))
+        cell.gripper_preset(self.approach_opening(att, self._jaw_opening(track.grasp)))
         cell.arm.follow(approach, settle=False)
         self.at_home, self.arm_in_view, self.view_changed = False, True, True
         phases["intercept"], t = cell.time_s - t, cell.time_s

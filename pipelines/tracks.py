@@ -105,11 +105,15 @@ class TrackBook:
                 best, best_d = t, d
         return best
 
-    def update(self, perceived, travel_m: float, in_view=None) -> list[Track]:
+    def update(self, perceived, travel_m: float, in_view=None, partial=()) -> list[Track]:
         """Associate perceived objects (each with ``grasp``, ``class_name``, ``score``) seen at
-        encoder reading ``travel_m``; returns the tracks they updated or started. ``in_view``
-        (T_base_tcp -> bool): whether the frame should have shown a track; an open track it
-        should have shown MAX_UNSEEN frames in a row and did not is closed as "lost"."""
+        encoder reading ``travel_m``; returns the tracks they updated or started. ``partial``:
+        objects of the same frame cut off by its edge (their clouds, and their grasps, show part of
+        the object): one within ASSOCIATION_M of an open track not seen whole in this frame is a
+        sighting of it (``detections``, ``unseen``) that leaves its pose, grasp and votes as its
+        last whole sighting gave them; it starts no track. ``in_view`` (T_base_tcp -> bool):
+        whether the frame should have shown a track; an open track it should have shown
+        MAX_UNSEEN frames in a row and did not is closed as "lost"."""
         touched = []
         for obj in perceived:
             T_belt = self.to_belt(obj.grasp.T_base_tcp, travel_m)
@@ -129,6 +133,12 @@ class TrackBook:
             track.detections += 1
             track.unseen = 0
             touched.append(track)
+        for obj in partial:
+            track = self.nearest(self.to_belt(obj.grasp.T_base_tcp, travel_m))
+            if track is not None and track.state == "open" and track not in touched:
+                track.detections += 1
+                track.unseen = 0
+                touched.append(track)
         if in_view is not None:
             for track in self.open_tracks():
                 if track not in touched and in_view(track.T_base_tcp(travel_m)):

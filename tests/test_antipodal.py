@@ -259,6 +259,31 @@ def test_scene_points_in_the_jaws_make_a_grasp_infeasible():
     assert np.abs(best.T_base_tcp - alone.T_base_tcp).max() > 1e-3
 
 
+def test_the_jaws_open_wider_only_as_far_as_a_neighbour_leaves_room():
+    rng = np.random.default_rng(7)
+    size = np.array([0.06, 0.04, 0.05])
+    pts, nrm = _view(*_box(rng, size), 0.0, _origin())
+    alone = _best(pts, nrm)
+    checked = (alone.width_m + antipodal.PREGRASP_MARGIN_M) / 2
+    widest = min(checked + max(antipodal.OPENING_STEPS_M), antipodal.MAX_WIDTH_M / 2)
+    assert alone.opening_m == pytest.approx(widest, abs=1e-6)
+    # A neighbour's wall on one finger's side, 25 mm beyond where that finger's outer face is at
+    # the checked opening, as tall as the box: that finger's pad may move out by less than 25 mm.
+    y_axis, centre = alone.T_base_tcp[:3, 1], alone.T_base_tcp[:3, 3]
+    gap = 0.025
+    offsets = rng.uniform(-0.02, 0.02, (300, 2))
+    wall = (centre + (checked + antipodal.FINGER_THICKNESS_M + gap) * y_axis
+            + offsets[:, :1] * alone.T_base_tcp[:3, 0])
+    wall[:, 2] = BELT_Z + rng.uniform(0.0, size[2], 300)
+    near = plan_grasps(pts, nrm, np.random.default_rng(0), scene_points_base=wall, support_z_m=BELT_Z,
+                       keep_infeasible=True)
+    same = min(near, key=lambda c: np.abs(c.T_base_tcp - alone.T_base_tcp).max())
+    assert np.abs(same.T_base_tcp - alone.T_base_tcp).max() < 1e-9 and same.feasible
+    assert checked + 0.015 - 1e-9 <= same.opening_m < checked + gap
+    assert all(c.opening_m >= min(c.width_m + antipodal.PREGRASP_MARGIN_M, antipodal.MAX_WIDTH_M) / 2 - 1e-6
+               for c in near)
+
+
 def test_same_generator_state_gives_the_same_candidates():
     rng = np.random.default_rng(8)
     pts, nrm = _view(*_cylinder(rng, 0.03, 0.12), 0.2, _origin())

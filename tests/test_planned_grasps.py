@@ -53,7 +53,7 @@ def test_tracks_keep_the_latest_planned_grasps_relative_to_the_top_down_pose():
     grasp = GraspPose(T, T[:3, 3], 0.88, 0.05, 0.07, 100)
     book = TrackBook([0.0, 1.0, 0.0])
     rel = np.linalg.inv(T) @ tilted(20.0, (1.02, 0.2, 0.84))
-    book.update([Seen(grasp, "other", 0.9, ((rel, 0.04, "antipodal"),))], travel_m=0.0)
+    book.update([Seen(grasp, "other", 0.9, ((rel, 0.04, "antipodal", 0.03),))], travel_m=0.0)
     track = book.tracks[0]
     # Where the belt has carried the object 0.3 m, the planned pose moved with it.
     T_now = track.T_base_tcp(0.3) @ track.planned[0][0]
@@ -78,3 +78,20 @@ def test_a_follow_path_solved_in_one_batch_is_the_one_solved_sample_by_sample():
     np.testing.assert_allclose(batch, in_turn, atol=1e-8)
     path = sync.follow(T_belt, clock, 0.0, heights, seed)
     np.testing.assert_allclose(path.positions, batch[:56], atol=1e-12)
+
+
+@pytest.mark.parametrize("planned, usual, expected", [
+    (float("nan"), 0.05, 0.05),  # the top-down grasp: the controller's own opening
+    (0.03, 0.05, 0.03),  # the planned grasp's neighbours leave 3 cm: no wider
+    (0.06, 0.05, 0.05),  # room to spare: never wider than the usual opening
+    (0.06 - 1e-9, 0.08, 0.06),  # the stroke (in float32) is the stroke
+])
+def test_the_jaws_go_in_at_the_narrower_of_the_usual_and_the_planned_opening(planned, usual, expected):
+    from types import SimpleNamespace
+
+    from pipelines.metrics import Attempt
+    from pipelines.pick_controller import LineController
+
+    controller = SimpleNamespace(cell=SimpleNamespace(gripper_travel_m=0.06))
+    att = Attempt(index=0, track=0, class_name="other", score=1.0, jaw_opening_m=planned)
+    assert LineController.approach_opening(controller, att, usual) == expected

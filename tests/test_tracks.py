@@ -70,6 +70,28 @@ def test_neighbours_of_a_picked_track_wait_to_be_seen_again():
     assert book.ready_tracks() == [book.tracks[1], book.tracks[2]]
 
 
+def test_a_neighbour_cut_off_by_the_frame_is_seen_again_where_it_was_last_seen_whole():
+    book = TrackBook(DIRECTION)
+    book.update([seen(1.0, 0.0), seen(1.0, 0.07, cls="duck")], travel_m=0.0)
+    whole = book.tracks[1].T_belt_tcp.copy()
+    book.tracks[0].state = "done"
+    book.doubt_neighbours(book.tracks[0])
+    assert book.ready_tracks() == []
+    # The next frame shows the neighbour at the frame's edge: its partial cloud's grasp 3 cm off
+    # (towards the frame), labelled otherwise. A sighting, not a new pose; no track starts for
+    # the other cut-off object, which no track is near.
+    touched = book.update([], travel_m=0.3, in_view=lambda T: True,
+                          partial=[seen(1.0, 0.37 - 0.03, cls="box"), seen(1.0, 0.9)])
+    track = book.tracks[1]
+    assert touched == [track] and book.ready_tracks() == [track] and len(book.tracks) == 2
+    assert track.detections == 2 and track.unseen == 0 and dict(track.votes) == {"duck": 1}
+    np.testing.assert_array_equal(track.T_belt_tcp, whole)
+    # Seen neither whole nor cut off, where the camera should see it: it goes as before.
+    for k in range(MAX_UNSEEN):
+        book.update([], travel_m=0.31 + 0.01 * k, in_view=lambda T: True)
+    assert track.state == "lost"
+
+
 def test_a_track_of_the_picked_object_seen_elsewhere_is_lost_not_attempted():
     book = TrackBook(DIRECTION)
     book.update([seen(1.0, 0.0), seen(1.0, 0.08)], travel_m=0.0)  # one object, two tracks
