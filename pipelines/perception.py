@@ -26,6 +26,10 @@ OUTLIER_NEIGHBOURS = 20
 OUTLIER_STD_RATIO = 2.0
 MIN_POINTS = 30
 HEMMED_M = 0.01  # clouds this close touch (the 3 mm grid, depth noise and the masks' edges)
+# A top-down pinch narrower than this [m] of an object with no feasible planned grasp, beside
+# another, may hold a part of that one: a mug's handle (13 mm thick) gripped alone, 9-23 mm wide
+# by the fallback in household and unseen episodes; the mug hangs from it and falls beside the bin.
+HEMMED_PINCH_M = 0.025
 
 
 @dataclass(frozen=True)
@@ -46,8 +50,8 @@ class PerceivedObject:
     # the object wherever the top-down pose is tracked to. Empty when not planned.
     planned: tuple = ()
     class_share: float = 1.0  # the detection's (detectors.detection.Detection)
-    # Planned on its cloud with no feasible grasp, its top-down grasp a pinch narrower than the
-    # planner's minimum (grasp_planner.CELL_MIN_WIDTH_M) and its cloud within HEMMED_M of another
+    # Planned on its cloud with no feasible grasp, its top-down grasp a pinch narrower than
+    # HEMMED_PINCH_M and its cloud within HEMMED_M of another
     # object's: what the jaws would close on may be a part of that neighbour (a mug's handle
     # detected beside its body).
     hemmed_in: bool = False
@@ -126,7 +130,7 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
                                scene_points_base=scene, support_z_m=support_z_m, min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
     planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family, float(c.opening_m)) for c in candidates)
-    hemmed = (not planned and obj.grasp.width_m < CELL_MIN_WIDTH_M and scene is not None
+    hemmed = (not planned and obj.grasp.width_m < HEMMED_PINCH_M and scene is not None
               and nearest_distance(obj.points_base, scene) <= HEMMED_M)
     return dataclasses.replace(obj, planned=planned, hemmed_in=hemmed)
 

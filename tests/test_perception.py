@@ -107,7 +107,7 @@ def test_a_pinch_with_no_feasible_grasp_touching_another_object_is_hemmed_in(mon
     planner stubbed out to find nothing (what it finds is test_planned_grasps.py's)."""
     import pipelines.grasp_planner as grasp_planner
     from app.grasp import top_down_grasp
-    from pipelines.perception import HEMMED_M, PerceivedObject, _with_planned
+    from pipelines.perception import HEMMED_M, HEMMED_PINCH_M, PerceivedObject, _with_planned
 
     def obj(points):
         centre = points.mean(axis=0)
@@ -120,7 +120,11 @@ def test_a_pinch_with_no_feasible_grasp_touching_another_object_is_hemmed_in(mon
     assert _with_planned(handle, [handle, body, far], np.eye(4), 0.8, None).hemmed_in
     assert not _with_planned(handle, [handle, far], np.eye(4), 0.8, None).hemmed_in
     assert not _with_planned(handle, [handle], np.eye(4), 0.8, None).hemmed_in
+    # A handle seen 2 cm thick (depth noise), the planner's minimum width (15 mm) passed: still a part.
+    thick = obj(_block((-0.01, 0, 0.8), (0.01, 0.03, 0.85)))
+    assert 0.015 < thick.grasp.width_m < HEMMED_PINCH_M
+    assert _with_planned(thick, [thick, body, far], np.eye(4), 0.8, None).hemmed_in
     # An object of its own beside the body (the fallback grips it 6 cm wide) is tried as it is.
     block = obj(_block((-0.06 - HEMMED_M / 2, 0, 0.8), (-HEMMED_M / 2, 0.06, 0.85)))
-    assert handle.grasp.width_m < 0.015 < block.grasp.width_m
+    assert handle.grasp.width_m < HEMMED_PINCH_M < block.grasp.width_m
     assert not _with_planned(block, [block, handle, body], np.eye(4), 0.8, None).hemmed_in
