@@ -82,6 +82,7 @@ class Attempt:
     grasp_width_m: float = float("nan")
     grasp_family: str = ""  # the planned grasp's family (pipelines/grasp_planner.py), "" for the top-down one
     jaw_opening_m: float = float("nan")  # the planned grasp's finger opening on the way in [m]; NaN: top-down
+    approach_opening_m: float = float("nan")  # each finger's opening the jaws went in with [m]
     ik_iterations: int = 0
     ik_position_error_m: float = float("nan")
     ik_angle_error_rad: float = float("nan")

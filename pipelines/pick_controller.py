@@ -52,6 +52,7 @@ RELEASE_CLEAR_M = 0.005
 # A planned grasp's finger opening narrower than the usual one by at most this [m] is the same
 # opening (the planner's stroke is the gripper's in float32).
 OPENING_TOLERANCE_M = 1e-4
+JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
 PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
 RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
 RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
@@ -168,10 +169,18 @@ class LineController:
     def approach_opening(self, att: Attempt, usual_m: float) -> float:
         """Each finger's opening [m] on the way in: ``usual_m`` within the stroke, or the planned
         grasp's own (``att.jaw_opening_m``, where its pads stay clear of the neighbours' clouds;
-        PickPlanner.plan) where that is narrower by more than OPENING_TOLERANCE_M."""
+        PickPlanner.plan) where that is narrower by more than OPENING_TOLERANCE_M; recorded as
+        ``att.approach_opening_m``."""
         usual = min(self.cell.gripper_travel_m, usual_m)
         planned = att.jaw_opening_m
-        return float(planned) if np.isfinite(planned) and planned < usual - OPENING_TOLERANCE_M else float(usual)
+        narrower = np.isfinite(planned) and planned < usual - OPENING_TOLERANCE_M
+        att.approach_opening_m = float(planned) if narrower else float(usual)
+        return att.approach_opening_m
+
+    @staticmethod
+    def jaw_opening(grasp) -> float:
+        """Each finger's opening [m] that clears an object: half its larger side, plus margin."""
+        return 0.5 * max(grasp.width_m, grasp.length_m) + JAW_CLEARANCE_M
 
     def holding(self) -> bool:
         """The finger opening after a close: fully closed means nothing is between them."""

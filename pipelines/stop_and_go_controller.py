@@ -94,7 +94,7 @@ class StopAndGoController(LineController):
         if T is None:
             return False, "IK: no collision-free solution for the grasp (any jaw direction)"
         att.grasp_T_base_tcp = T.tolist()
-        cell.gripper_open(self.approach_opening(att, cell.gripper_travel_m))
+        cell.gripper_preset(self.approach_opening(att, self.jaw_opening(grasp)))  # fingers move while the arm does
         move = arm.move_joints(q_above, settle=False)
         t = mark("approach", t)
         if not move.ok:

@@ -56,7 +56,6 @@ SLOW_BELT_SHARE = 0.1
 BLOCKED_RAD = 0.3
 FREE_STEP_RAD = 0.4
 BLIND_RETRY_DETECTIONS = 2  # a track needs this many sightings to be retried where the camera cannot see it
-JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
 
 
 class TrackingController(LineController):
@@ -238,7 +237,7 @@ class TrackingController(LineController):
         h = self._approach_height(track.grasp, self.sync.pose_at(T_belt, clock, t_arrive))
         t = cell.time_s
         self.log.phase = "intercept"
-        cell.gripper_preset(self.approach_opening(att, self._jaw_opening(track.grasp)))
+        cell.gripper_preset(self.approach_opening(att, self.jaw_opening(track.grasp)))
         cell.arm.follow(approach, settle=False)
         self.at_home, self.arm_in_view, self.view_changed = False, True, True
         phases["intercept"], t = cell.time_s - t, cell.time_s
@@ -364,7 +363,7 @@ class TrackingController(LineController):
         phases["carry"], t = cell.time_s - t, cell.time_s
         self.log.phase = "release"
         att.result = "released" if self.holding() else "lost"
-        cell.gripper_open(min(cell.gripper_travel_m, self._jaw_opening(self.released_grasp)), clear_m=RELEASE_CLEAR_M)
+        cell.gripper_open(min(cell.gripper_travel_m, self.jaw_opening(self.released_grasp)), clear_m=RELEASE_CLEAR_M)
         att.released_s_sim = cell.time_s
         phases["release"] = cell.time_s - t
         self.arm_in_view = False
@@ -393,9 +392,3 @@ class TrackingController(LineController):
         T[:3, 3] -= cell.belt.along(T[:3, 3]) * cell.belt.direction
         result = cell.arm.solver.solve(T, cell.arm.target)
         return result.q if result.success else None
-
-    @staticmethod
-    def _jaw_opening(grasp) -> float:
-        """Each finger's opening [m] that clears an object: half its larger side, plus margin."""
-        return 0.5 * max(grasp.width_m, grasp.length_m) + JAW_CLEARANCE_M
-

@@ -83,6 +83,11 @@ def test_both_belt_modes_place_every_object(short, tmp_path, mode):
         travel = m["sim_s"] * short.belt.speed_mps
         assert 2 <= m["detector_frames"] <= len(m["attempts"]) + travel / FRAME_TRAVEL_M + 1
     assert all(a["result"] == "released" for a in m["attempts"] if a["body"] >= 0)
+    # in both modes the jaws go in opened to the object's size plus a margin, not the full stroke
+    from pipelines.pick_controller import JAW_CLEARANCE_M
+
+    openings = [a["approach_opening_m"] for a in m["attempts"]]
+    assert openings and all(JAW_CLEARANCE_M < o < 0.06 for o in openings)  # the stroke: 6 cm per finger
 
 
 def test_spurious_detections_are_attempted_or_rejected_and_cost_no_object(short, tmp_path):
