@@ -254,6 +254,7 @@ def merge(episodes: list[dict]) -> dict:
         "grasp_success_rate": held / grasps if grasps else float("nan"), "grasp_failures": failures,
         "belt_stops": sum(e.get("belt_stops", 0) for e in episodes),
         "arm_freed": sum(e.get("arm_freed", 0) for e in episodes),
+        "carry_frames": sum(e.get("carry_frames", 0) for e in episodes),
         "feed_late_s_max": max((e.get("feed_late_s_max", 0.0) for e in episodes), default=0.0),
         "mean_cycle_s_sim": float(np.mean(cycles)) if cycles else float("nan"),
         "picks_per_hour_sim": 3600.0 * correct / span if span > 0 else float("nan"),

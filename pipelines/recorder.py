@@ -129,6 +129,7 @@ class EpisodeRecorder:
         self.rerun_wall_s = 0.0
         self.detector_frames = 0  # camera frames the controller had detected
         self.arm_freed = 0  # times the controller found its arm held off its command and freed it
+        self.carry_frames = 0  # frames the tracking cycle took during a carry (pipelines/arm_view.py)
         self.camera_view: CameraView | None = None  # the last frame the controller got
         self.T_base_cam = None  # the calibration perception uses
         self._tick = 0  # recording frames so far (video and Rerun share the clock)
@@ -328,6 +329,7 @@ class EpisodeRecorder:
             "belt_mode": self.belt_mode,
             "belt_stops": line.belt_stops if line is not None else 0,
             "arm_freed": self.arm_freed,
+            "carry_frames": self.carry_frames,
             "feed": line.feed if line is not None else "",
             "feed_late_s_max": max(line.feed_late_s.values(), default=0.0) if line is not None else 0.0,
             **totals,

@@ -16,7 +16,9 @@ Each cycle, from wherever the arm is (at a bin after a release, or waiting at ho
    keeps up with its arrivals never stops it.
 6. **Carry**: a Ruckig move from the moving lift to rest over the bin of the detected class
    (kept high while over the belt, else through a stop and the carry path of the stop-and-go
-   cycle); release; no return home while there is a next object to intercept.
+   cycle); release; no return home while there is a next object to intercept. Where the camera
+   sees too little of the belt upstream of the arm's reach for one frame a cycle, the belt stops
+   in time and a frame comes during the carry (pipelines/carry_watch.py).
 
 Every move is checked against the static scenery before it runs (pipelines/carry_motion.py);
 should the joint readings still fall far behind the command (the arm held), the arm is freed by a
@@ -33,6 +35,7 @@ from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
 from pipelines.carry_motion import CARRY_DIP_M
+from pipelines.carry_watch import CarryWatch
 from pipelines.pick_controller import RELEASE_CLEAR_M, ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
 
 RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (first guess)
@@ -58,7 +61,7 @@ FREE_STEP_RAD = 0.4
 BLIND_RETRY_DETECTIONS = 2  # a track needs this many sightings to be retried where the camera cannot see it
 
 
-class TrackingController(LineController):
+class TrackingController(CarryWatch, LineController):
     """The tracking cycle (module docstring). Tracks start wherever the camera sees the belt
     (TRACK_FROM_M upstream), so a fast belt's objects are known before they reach the arm."""
 
@@ -73,6 +76,8 @@ class TrackingController(LineController):
         self.return_s = RETURN_S
         self.view_changed = True  # the arm has been in the camera's view since the last frame
         self.frame_travel_m = -np.inf  # the encoder reading of the last frame
+        self.frame_time_s = 0.0  # the time of the last frame [s]
+        self.view_start_m = None  # where the camera first sees the belt's centre line [m along], once known
 
     # -- the loop -----------------------------------------------------------------------------
     def act(self) -> None:
@@ -80,7 +85,7 @@ class TrackingController(LineController):
         self.free_if_blocked()
         if not self.arm_in_view and (self.view_changed
                                      or cell.encoder.read()[0] - self.frame_travel_m >= FRAME_TRAVEL_M):
-            self.frame_travel_m, self.view_changed = self.observe(), False
+            self._take_frame()
         self.tracks.forget_passed(cell.encoder.read()[0], ZONE_AHEAD_M, cell.belt.pick_point)
         self._hold_the_line(self.intercept_s)
         plan = self._choose()
@@ -151,7 +156,7 @@ class TrackingController(LineController):
         clock = BeltClock(now, travel, speed if cell.belt_running else 0.0)
         belt = cell.belt
         q0, qd0 = self._state()
-        follow_s = self._descend_s() + CLOSE_S + self._lift_s()
+        follow_s = self._follow_s()
         candidates = sorted(self.tracks.open_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
         for track in candidates:
             if track.attempts > g.retries:
@@ -223,6 +228,10 @@ class TrackingController(LineController):
 
     def _lift_s(self) -> float:
         return self._descend_s()
+
+    def _follow_s(self) -> float:
+        """A follow's duration [s]: descend, close, lift."""
+        return self._descend_s() + CLOSE_S + self._lift_s()
 
     def _profile(self, start_m: float, end_m: float, duration_s: float) -> np.ndarray:
         n = max(1, int(round(duration_s / self.cell.time_step_s)))
@@ -316,7 +325,7 @@ class TrackingController(LineController):
         out of reach and let go."""
         cell = self.cell
         travel, _ = cell.encoder.read()
-        ahead = cell.belt.speed_mps * (lead_s + self._descend_s() + CLOSE_S + self._lift_s())
+        ahead = cell.belt.speed_mps * (lead_s + self._follow_s())
         chosen = -np.inf if passed_over is None else cell.belt.along(passed_over.T_base_tcp(travel)[:3, 3])
         for t in self.tracks.open_tracks():
             along = cell.belt.along(t.T_base_tcp(travel)[:3, 3])
@@ -331,6 +340,15 @@ class TrackingController(LineController):
         across = self.cell.belt.across(track.T_base_tcp(travel_m)[:3, 3])
         reach = self.planner.reach_end_m(across, -ZONE_BEHIND_M, ZONE_AHEAD_M)
         return min(ZONE_AHEAD_M, reach) - LEAVE_MARGIN_M
+
+    def _nearest_window_end(self) -> float:
+        """The nearest end [m along] of the reachable window across the belt (:meth:`_window_end`
+        on lines at its edges, quarters and centre, of those the arm reaches at all; -inf when
+        it reaches none)."""
+        w = self.cell.belt.width_m / 2
+        ends = [self.planner.reach_end_m(a, -ZONE_BEHIND_M, ZONE_AHEAD_M) for a in np.linspace(-w, w, 5)]
+        reached = [e for e in ends if np.isfinite(e)]
+        return min(ZONE_AHEAD_M, *reached) - LEAVE_MARGIN_M if reached else -np.inf
 
     def _abandon(self, att, start_wall, phases, release: bool = True) -> None:
         """End an attempt with the arm moving on (no return home: the next plan starts from here)."""
@@ -358,7 +376,7 @@ class TrackingController(LineController):
         if path is None:  # stop, then the quintic carry path (axis 1 first, then down)
             self._stop()
             path = self.planner.carry_path(cell.arm.target, q_drop)
-        cell.arm.follow(path, settle=False)
+        self._follow_watching(path)
         self._come_to_rest()
         phases["carry"], t = cell.time_s - t, cell.time_s
         self.log.phase = "release"

@@ -1,0 +1,80 @@
+"""Frames during the carry, for a camera that sees too little of the belt upstream of the arm.
+
+The tracking cycle takes a frame after each release. An object that comes into view just after
+a frame is first seen at the next; it is lost when the belt carries it past the end of the
+reachable window before the arm can have followed it. Where the belt could travel further than
+the camera sees upstream of the window's end (``view_start_m`` to the nearest window end) from
+one frame to the end of the follow after the next, the belt may run only as far as leaves every
+object that came into view since the last frame catchable: it stops there, and the next frame
+comes as soon as the arm and the object it holds have left the belt's outline in the image
+(pipelines/arm_view.py), during the carry, where the cycle decides the belt again.
+
+A mixin of :class:`~pipelines.tracking_controller.TrackingController`: it uses the controller's
+cell, view, tracks' frame (``observe``), belt decision (``_hold_the_line``), running mean
+intercept time and the two measures ``_follow_s`` and ``_nearest_window_end``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.sim.trajectory import JointPath
+from pipelines.arm_view import belt_outline_px, first_clear_of_belt, view_start_m
+from pipelines.pick_controller import IN_VIEW_MARGIN_PX, ZONE_AHEAD_M
+
+
+class CarryWatch:
+    def _take_frame(self) -> None:
+        self.frame_time_s = self.cell.time_s
+        self.frame_travel_m, self.view_changed = self.observe(), False
+
+    def _follow_watching(self, path: JointPath) -> None:
+        """Follow the carry ``path`` with the belt stopped where it must be (module docstring)
+        and a frame as soon as the arm has left the belt in the image."""
+        cell = self.cell
+        left_m = self._belt_left_m(path.duration_s) if self.view is not None and cell.belt_running else None
+        if left_m is None:
+            cell.arm.follow(path, settle=False)
+            return
+        K = self.view[0]
+        outline = belt_outline_px(cell.belt, K, cell.T_cam_base, self.track_from_m, ZONE_AHEAD_M)
+        clear = first_clear_of_belt(cell.chain, path.positions, K, cell.T_cam_base, outline)
+        frame_at = path.steps if clear is None else clear  # no frame before the release: at its end
+        stop_at = min(frame_at, max(0, int(left_m / cell.belt.speed_mps / cell.time_step_s)))
+        self._follow_part(path, 0, stop_at)
+        if stop_at < frame_at:
+            cell.belt_stop()  # an object that came into view since the last frame stays catchable
+        self._follow_part(path, stop_at, frame_at)
+        if clear is None:
+            return
+        phase = self.log.phase
+        self._take_frame()
+        self.log.phase = phase
+        self.log.carry_frames += 1
+        self._hold_the_line((path.steps - clear) * cell.time_step_s + self.intercept_s)
+        self._follow_part(path, clear, path.steps)
+
+    def _follow_part(self, path: JointPath, start: int, stop: int) -> None:
+        if stop > start:
+            self.cell.arm.follow(JointPath(path.positions[start:stop], path.velocities[start:stop],
+                                           path.time_step_s), settle=False)
+
+    def _belt_left_m(self, carry_s: float) -> float | None:
+        """How far [m] the belt may still run before the next frame, for an object that came into
+        view just after the last one to be caught after it; None when it may run on (the belt's
+        set speed over the time since the last frame, the carry ``carry_s``, the intercept and a
+        follow covers less than the camera sees upstream of the window: no encoder read)."""
+        cell = self.cell
+        if self.view_start_m is None:
+            K, size = self.view
+            self.view_start_m = view_start_m(cell.belt, K, size, cell.T_cam_base, self.track_from_m,
+                                             IN_VIEW_MARGIN_PX)
+        span = self._nearest_window_end() - self.view_start_m
+        if not np.isfinite(span):
+            return None  # no window the camera sees upstream of
+        v = cell.belt.speed_mps
+        ahead = v * (self.intercept_s + self._follow_s())  # after the next frame
+        if v * (cell.time_s - self.frame_time_s + carry_s) + ahead <= span:
+            return None
+        travel, _ = cell.encoder.read()
+        return span - ahead - (travel - self.frame_travel_m)
