@@ -53,12 +53,6 @@ RELEASE_CLEAR_M = 0.005
 # opening (the planner's stroke is the gripper's in float32).
 OPENING_TOLERANCE_M = 1e-4
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
-# An object gripped by a grasp planned on its cloud (a shape the cell has no model of, held where
-# its cloud allowed: off its centre of mass, on a curved or sloped face) is carried with every
-# axis at this share of its speed, acceleration and jerk limits. At the full limits a teddy and
-# an L-bracket were shaken out of the fingers in 4 of 100 tracking carries (own-objects, seeds
-# 0-1, 50 each), at 0.8 of them (the scenario's speed_fraction) in none.
-PLANNED_CARRY_SHARE = 0.8
 PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
 RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
 RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
@@ -87,9 +81,6 @@ class LineController:
         c = cell.arm.config
         self.limits = axis_limits(cell.arm.velocity_limits, c.acceleration_time_s, c.jerk_time_s, c.speed_fraction)
         self.motion = CarryMotion(cell, self.limits)  # jerk-limited carries (pipelines/carry_motion.py)
-        self.gentle_motion = CarryMotion(cell, axis_limits(cell.arm.velocity_limits, c.acceleration_time_s,
-                                                           c.jerk_time_s, c.speed_fraction * PLANNED_CARRY_SHARE))
-        self.held_planned = False  # the object held now was gripped by a grasp planned on its cloud
         self.tracks = TrackBook(cell.belt.direction)
         self.view = None  # (K, (H, W)) of the last frame
         self.placed_in: dict[str, int] = {}  # the controller's count of releases per bin (all changes)
@@ -279,11 +270,6 @@ class LineController:
     def planned_carry(self, q_drop):
         """The joint path the carry would take from here to ``q_drop`` (None: not known here)."""
         return None
-
-    def carry_motion(self) -> CarryMotion:
-        """The carry's motions for the object held now: within PLANNED_CARRY_SHARE of the limits
-        where a grasp planned on its cloud holds it."""
-        return self.gentle_motion if self.held_planned else self.motion
 
     @staticmethod
     def _reachable_place(fill, footprint: float, height: float, hang: float, reachable, fallback):

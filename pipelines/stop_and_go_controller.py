@@ -126,11 +126,10 @@ class StopAndGoController(LineController):
         """The carry from the lift at rest: jerk-limited (pipelines/carry_motion.py), else the
         quintic carry path."""
         q = self.cell.arm.target
-        path = self.carry_motion().carry(q, np.zeros_like(q), q_drop)
+        path = self.motion.carry(q, np.zeros_like(q), q_drop)
         return path if path is not None else self.planner.carry_path(q, q_drop)
 
     def _place(self, att: Attempt, mark) -> None:
-        self.held_planned = bool(att.grasp_family)
         cell = self.cell
         arm = cell.arm
         self.log.phase = f"carry to bin {att.class_name}"

@@ -357,7 +357,6 @@ class TrackingController(CarryWatch, LineController):
         self.finish(att, start_wall, phases)
 
     def _carry(self, att, phases) -> None:
-        self.held_planned = bool(att.grasp_family)
         cell = self.cell
         t = cell.time_s
         self.log.phase = f"carry to bin {att.class_name}"
@@ -373,7 +372,7 @@ class TrackingController(CarryWatch, LineController):
             att.result, att.reason = "lost", f"carry: {reason}"
             cell.gripper_open()
             return
-        path = self.carry_motion().carry(*self._state(), q_drop)
+        path = self.motion.carry(*self._state(), q_drop)
         if path is None:  # stop, then the quintic carry path (axis 1 first, then down)
             self._stop()
             path = self.planner.carry_path(cell.arm.target, q_drop)
@@ -388,7 +387,7 @@ class TrackingController(CarryWatch, LineController):
         self.arm_in_view = False
 
     def planned_carry(self, q_drop):
-        return self.carry_motion().carry(*self._state(), q_drop)
+        return self.motion.carry(*self._state(), q_drop)
 
     def _stop(self) -> None:
         """Bring the moving arm to rest, about where a full stop ends."""
