@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from app.sim.config import MAX_FINGER_FORCE_N
 from app.sim.gripper import CLOSED_EMPTY_M
 from app.sim.objects import PRIMITIVES
 from app.sim.online_trajectory import axis_limits
@@ -53,6 +54,12 @@ RELEASE_CLEAR_M = 0.005
 # opening (the planner's stroke is the gripper's in float32).
 OPENING_TOLERANCE_M = 1e-4
 JAW_CLEARANCE_M = 0.015  # each finger opens this much beyond the object's half side (approach, release)
+# An object gripped by a grasp planned on its cloud (a shape the cell has no model of, held where
+# its cloud allowed: off its centre of mass, on curved or sloped faces) is gripped with this
+# multiple of the scenario's grasp.force_n (at most the fingers' effort limit). At 100 N a teddy
+# and L-brackets were shaken out of the fingers in 4 of 100 tracking carries (own-objects, seeds
+# 0-1, 50 each); at 150 N in none.
+PLANNED_FORCE_SHARE = 1.5
 PLACES_TRIED = 3  # the fill pattern's best places tried for a reachable release,
 RELEASE_RAISE_M = 0.05  # ... at the pattern's release height, then this much higher each time
 RELEASE_CLEARANCE_M = 0.03  # the arm's clearance from the scenery at a release
@@ -181,6 +188,12 @@ class LineController:
     def jaw_opening(grasp) -> float:
         """Each finger's opening [m] that clears an object: half its larger side, plus margin."""
         return 0.5 * max(grasp.width_m, grasp.length_m) + JAW_CLEARANCE_M
+
+    def grip_force(self, att: Attempt) -> float:
+        """The grip force [N] per finger for ``att``'s grasp: the scenario's, PLANNED_FORCE_SHARE
+        times that for a grasp planned on the object's cloud."""
+        force = self.scenario.grasp.force_n
+        return min(MAX_FINGER_FORCE_N, PLANNED_FORCE_SHARE * force) if att.grasp_family else force
 
     def holding(self) -> bool:
         """The finger opening after a close: fully closed means nothing is between them."""

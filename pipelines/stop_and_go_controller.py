@@ -108,7 +108,7 @@ class StopAndGoController(LineController):
         if lag > MAX_TCP_LAG_M:
             return False, f"descend: the TCP is {1000 * lag:.1f} mm from the grasp pose (blocked)"
         self.log.phase = "close"
-        cell.gripper_close(g.force_n)
+        cell.gripper_close(self.grip_force(att))
         att.closed = True
         t = mark("close", t)
         self.log.phase = "lift"

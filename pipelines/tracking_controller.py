@@ -266,7 +266,7 @@ class TrackingController(CarryWatch, LineController):
         phases["descend"], t = cell.time_s - t, cell.time_s
         self.log.phase = "close"
         cell.servo(dwell)
-        cell.gripper_close(g.force_n)
+        cell.gripper_close(self.grip_force(att))
         att.closed = True
         phases["close"], t = cell.time_s - t, cell.time_s
         self.log.phase = "lift"

@@ -95,3 +95,19 @@ def test_the_jaws_go_in_at_the_narrower_of_the_usual_and_the_planned_opening(pla
     controller = SimpleNamespace(cell=SimpleNamespace(gripper_travel_m=0.06))
     att = Attempt(index=0, track=0, class_name="other", score=1.0, jaw_opening_m=planned)
     assert LineController.approach_opening(controller, att, usual) == expected
+
+
+@pytest.mark.parametrize("family, force_n, expected", [
+    ("", 100.0, 100.0),  # the top-down grasp of a primitive: the scenario's force
+    ("antipodal", 100.0, 150.0),  # planned on the cloud: firmer
+    ("top_down", 180.0, 200.0),  # never beyond the fingers' effort limit
+])
+def test_a_grasp_planned_on_the_cloud_grips_harder(family, force_n, expected):
+    from types import SimpleNamespace
+
+    from pipelines.metrics import Attempt
+    from pipelines.pick_controller import LineController
+
+    controller = SimpleNamespace(scenario=SimpleNamespace(grasp=SimpleNamespace(force_n=force_n)))
+    att = Attempt(index=0, track=0, class_name="other", score=1.0, grasp_family=family)
+    assert LineController.grip_force(controller, att) == expected
