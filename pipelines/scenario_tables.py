@@ -244,8 +244,9 @@ class CalibrationSpec:
 class GraspSpec:
     """approach_height_m: the pre-grasp pose above the grasp [m]; lift_height_m: lift above the
     belt before the carry; descend_speed_mps: linear descend and lift speed; force_n: grip force
-    per finger; retries: further attempts after a failed grasp; fingertip_clearance_m: the finger
-    tips stay this far above the belt."""
+    per finger (a grasp planned on the object's cloud grips with 1.5 times it, at most 200 N);
+    retries: further attempts after a failed grasp; fingertip_clearance_m: the finger tips stay
+    this far above the belt."""
 
     approach_height_m: float = 0.1
     lift_height_m: float = 0.25
