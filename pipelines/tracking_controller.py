@@ -337,8 +337,10 @@ class TrackingController(CarryWatch, LineController):
         """How far downstream [m] a follow on ``track`` may end: LEAVE_MARGIN_M inside the reachable
         window, and inside what the arm reaches across the belt where the track lies
         (PickPlanner.reach_end_m)."""
-        across = self.cell.belt.across(track.T_base_tcp(travel_m)[:3, 3])
-        reach = self.planner.reach_end_m(across, -ZONE_BEHIND_M, ZONE_AHEAD_M)
+        return self._window_end_at(self.cell.belt.across(track.T_base_tcp(travel_m)[:3, 3]))
+
+    def _window_end_at(self, across_m: float) -> float:
+        reach = self.planner.reach_end_m(across_m, -ZONE_BEHIND_M, ZONE_AHEAD_M)
         return min(ZONE_AHEAD_M, reach) - LEAVE_MARGIN_M
 
     def _nearest_window_end(self) -> float:
@@ -346,9 +348,9 @@ class TrackingController(CarryWatch, LineController):
         on lines at its edges, quarters and centre, of those the arm reaches at all; -inf when
         it reaches none)."""
         w = self.cell.belt.width_m / 2
-        ends = [self.planner.reach_end_m(a, -ZONE_BEHIND_M, ZONE_AHEAD_M) for a in np.linspace(-w, w, 5)]
+        ends = [self._window_end_at(a) for a in np.linspace(-w, w, 5)]
         reached = [e for e in ends if np.isfinite(e)]
-        return min(ZONE_AHEAD_M, *reached) - LEAVE_MARGIN_M if reached else -np.inf
+        return min(reached) if reached else -np.inf
 
     def _abandon(self, att, start_wall, phases, release: bool = True) -> None:
         """End an attempt with the arm moving on (no return home: the next plan starts from here)."""
