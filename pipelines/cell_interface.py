@@ -89,19 +89,28 @@ class Observation:
 
 class Encoder:
     """The belt encoder: travel [m] since the start and speed [m/s], each read with Gaussian noise
-    of ``noise_m`` (travel) and ``noise_m / window_s`` (speed, a difference over ``window_s``)."""
+    of ``noise_m`` (travel) and ``noise_m / window_s`` (speed, a difference over ``window_s``).
+    The noise is a function of the physics step (drawn from ``default_rng([*seed, step])``): every
+    read within one step gives the same reading, and how often a controller reads leaves the
+    readings of later steps as they were."""
 
-    def __init__(self, line, noise_m: float, rng: np.random.Generator, window_s: float = 0.1):
+    def __init__(self, line, noise_m: float, seed=(0,), window_s: float = 0.1):
         self._line = line
         self.noise_m = float(noise_m)
         self.window_s = float(window_s)
-        self._rng = rng
+        self._seed = [int(s) for s in np.atleast_1d(seed)]
+        self._step, self._noise = None, (0.0, 0.0)
 
     def read(self) -> tuple[float, float]:
         travel, speed = self._line.belt_travel_m, self._line.belt_speed_mps
         if self.noise_m > 0:
-            travel += float(self._rng.normal(0.0, self.noise_m))
-            speed += float(self._rng.normal(0.0, self.noise_m / self.window_s))
+            step = self._line.steps
+            if step != self._step:
+                rng = np.random.default_rng([*self._seed, step])
+                self._step = step
+                self._noise = (float(rng.normal(0.0, self.noise_m)), float(rng.normal(0.0, self.noise_m / self.window_s)))
+            travel += self._noise[0]
+            speed += self._noise[1]
         return travel, speed
 
 

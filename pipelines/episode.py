@@ -39,7 +39,7 @@ from pipelines.tracking_controller import TrackingController
 
 CONTROLLERS = {"tracking": TrackingController, "stop-and-go": StopAndGoController}
 RELEASE_SETTLE_STEPS = 120  # after the last action, before the bins are read
-ENCODER_STREAM, FAULT_STREAM = 1, 2  # the encoder's and the faults' generators: default_rng([seed, stream])
+ENCODER_STREAM, FAULT_STREAM = 1, 2  # the encoder's seed (seed, stream) and the faults' generator default_rng([seed, stream])
 
 
 def calibrate(scenario: Scenario, seed: int, calibration_file: str | None = None) -> tuple[np.ndarray, dict]:
@@ -102,7 +102,7 @@ class Episode:
                 detector = SpuriousDetections(detector, s.faults.spurious_detections_per_frame,
                                               np.random.default_rng([self.seed, FAULT_STREAM]))
             detector = log.watch(detector, T_base_cam)  # the recorder sees every frame and its detections
-            encoder = Encoder(line, s.belt.encoder_noise_m, np.random.default_rng([self.seed, ENCODER_STREAM]))
+            encoder = Encoder(line, s.belt.encoder_noise_m, (self.seed, ENCODER_STREAM))
             interface = CellInterface(line, detector, T_base_cam, encoder)
             controller = CONTROLLERS[s.belt.mode](s, interface, log)
             if self.video_on:

@@ -105,6 +105,25 @@ class TrackBook:
                 best, best_d = t, d
         return best
 
+    def _associate(self, poses: list[np.ndarray]) -> list[Track | None]:
+        """One frame's detections (belt-frame poses) to tracks, one to one: the nearest pairs within
+        ASSOCIATION_M first; two objects of one frame are two objects, however near their grasps
+        (touching balls, a grasp pulled towards a neighbour by a mask that spans both)."""
+        pairs = []
+        for i, T in enumerate(poses):
+            for t in self.tracks:
+                if t.state != "done":
+                    d = float(np.linalg.norm(t.T_belt_tcp[:2, 3] - T[:2, 3]))
+                    if d < ASSOCIATION_M:
+                        pairs.append((d, i, t))
+        matched: list[Track | None] = [None] * len(poses)
+        taken: list[Track] = []
+        for _, i, t in sorted(pairs, key=lambda p: (p[0], p[1])):
+            if matched[i] is None and not any(t is u for u in taken):
+                matched[i] = t
+                taken.append(t)
+        return matched
+
     def update(self, perceived, travel_m: float, in_view=None, partial=()) -> list[Track]:
         """Associate perceived objects (each with ``grasp``, ``class_name``, ``score``) seen at
         encoder reading ``travel_m``; returns the tracks they updated or started. ``partial``:
@@ -115,9 +134,8 @@ class TrackBook:
         whether the frame should have shown a track; an open track it should have shown
         MAX_UNSEEN frames in a row and did not is closed as "lost"."""
         touched = []
-        for obj in perceived:
-            T_belt = self.to_belt(obj.grasp.T_base_tcp, travel_m)
-            track = self.nearest(T_belt)
+        poses = [self.to_belt(obj.grasp.T_base_tcp, travel_m) for obj in perceived]
+        for obj, T_belt, track in zip(perceived, poses, self._associate(poses)):
             if track is None:
                 track = Track(self.started, T_belt, obj.grasp, travel_m, _direction=self.direction)
                 self.tracks.append(track)
@@ -135,7 +153,7 @@ class TrackBook:
             touched.append(track)
         for obj in partial:
             track = self.nearest(self.to_belt(obj.grasp.T_base_tcp, travel_m))
-            if track is not None and track.state == "open" and track not in touched:
+            if track is not None and track.state == "open" and all(track is not u for u in touched):
                 track.detections += 1
                 track.unseen = 0
                 touched.append(track)

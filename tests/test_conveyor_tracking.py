@@ -137,7 +137,7 @@ def test_an_arm_held_by_the_belt_is_freed_and_goes_home(tmp_path):
 
     scenario = load_scenario("household").replace(detector="oracle").with_objects(1)
     with belt_line.BeltLine(scenario.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
-        cell = CellInterface(line, None, np.eye(4), Encoder(line, 0.0, np.random.default_rng(0)))
+        cell = CellInterface(line, None, np.eye(4), Encoder(line, 0.0))
         log = SimpleNamespace(phase="", overlay=[], attempts=[], arm_freed=0)
         controller = TrackingController(scenario, cell, log)
         assert not controller.free_if_blocked()  # at home, as commanded
@@ -182,7 +182,7 @@ def test_the_reach_map_follows_the_arm(name):
 
     scenario = load_scenario(name).replace(detector="oracle").with_objects(1)
     with belt_line.BeltLine(scenario.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
-        cell = CellInterface(line, None, np.eye(4), Encoder(line, 0.0, np.random.default_rng(0)))
+        cell = CellInterface(line, None, np.eye(4), Encoder(line, 0.0))
         planner = PickPlanner(cell, scenario.grasp)
         near_sign = np.sign(cell.belt.across(np.zeros(3)))  # the robot's base lies on the near side
         near, far = (planner.reach_end_m(s * 0.15, -ZONE_BEHIND_M, ZONE_AHEAD_M) for s in (near_sign, -near_sign))
@@ -190,3 +190,29 @@ def test_the_reach_map_follows_the_arm(name):
         assert near == far == pytest.approx(ZONE_AHEAD_M)
     else:
         assert -ZONE_BEHIND_M <= far < near and far < ZONE_AHEAD_M - 0.2
+
+
+def test_encoder_noise_is_a_function_of_the_physics_step():
+    """Reads within one step agree; the readings of a step do not depend on how often earlier
+    steps were read (a controller that reads more perturbs nothing)."""
+    from pipelines.cell_interface import Encoder
+
+    class Line:
+        steps, belt_travel_m, belt_speed_mps = 0, 1.0, 0.2
+
+    def readings(extra_reads: int) -> list:
+        line = Line()
+        enc = Encoder(line, 0.002, (7, 1))
+        out = []
+        for step in range(20):
+            line.steps = step
+            first = enc.read()
+            for _ in range(extra_reads * (step % 3)):
+                assert enc.read() == first
+            out.append(first)
+        return out
+
+    once, often = readings(0), readings(4)
+    assert once == often
+    travels = np.array([r[0] for r in once]) - 1.0
+    assert np.std(travels) > 0.0005 and len(set(travels)) == 20

@@ -35,6 +35,20 @@ def test_a_detection_beyond_the_gate_starts_a_new_track():
     assert len(book.tracks) == 2
 
 
+def test_two_objects_of_one_frame_are_two_tracks_however_near_their_grasps():
+    """Touching balls whose grasps a shared mask pulls within the gate: one track each, and the
+    next frame's sightings go one to each, nearest first."""
+    book = TrackBook(DIRECTION)
+    near = 0.6 * ASSOCIATION_M
+    book.update([seen(1.0, 0.0), seen(1.0 + near, 0.0)], travel_m=0.0)
+    assert len(book.tracks) == 2 and all(t.detections == 1 for t in book.tracks)
+    a, b = book.tracks
+    book.update([seen(1.0 + near, 0.1), seen(1.0 + 0.1 * near, 0.1)], travel_m=0.1)
+    assert len(book.tracks) == 2 and a.detections == 2 and b.detections == 2
+    np.testing.assert_allclose(a.T_belt_tcp[:2, 3], [1.0 + 0.1 * near, 0.0], atol=1e-12)
+    np.testing.assert_allclose(b.T_belt_tcp[:2, 3], [1.0 + near, 0.0], atol=1e-12)
+
+
 def test_a_given_up_track_is_remembered_not_restarted():
     book = TrackBook(DIRECTION)
     book.update([seen(1.0, 0.0)], travel_m=0.0)
