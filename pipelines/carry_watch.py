@@ -1,4 +1,9 @@
-"""Frames during the carry, for a camera that sees too little of the belt upstream of the arm.
+"""The tracking cycle's carry, and frames during it for a camera that sees too little of the belt.
+
+The carry (:meth:`CarryWatch._carry`): a Ruckig move from the moving lift to rest over the bin of
+the detected class (pipelines/carry_motion.py), or, where that sweeps into the scenery, a stop and
+the stop-and-go cycle's carry path; where the bin's place cannot be reached from the lift, a stop,
+back over the pick line, and the carry from there. Then the release.
 
 The tracking cycle takes a frame after each release. An object that comes into view just after
 a frame is first seen at the next; it is lost when the belt carries it past the end of the
@@ -10,17 +15,19 @@ comes as soon as the arm and the object it holds have left the belt's outline in
 (pipelines/arm_view.py), during the carry, where the cycle decides the belt again.
 
 A mixin of :class:`~pipelines.tracking_controller.TrackingController`: it uses the controller's
-cell, view, tracks' frame (``observe``), belt decision (``_hold_the_line``), running mean
-intercept time and the two measures ``_follow_s`` and ``_nearest_window_end``.
+cell, planner, motion checks, view, tracks' frame (``observe``), belt decision
+(``_hold_the_line``, pipelines/belt_window.py), running mean intercept time and the two measures
+``_follow_s`` and ``_nearest_window_end``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from app.sim.trajectory import JointPath
 from pipelines.arm_view import belt_outline_px, first_clear_of_belt, view_start_m
-from pipelines.pick_controller import IN_VIEW_MARGIN_PX, ZONE_AHEAD_M
+from pipelines.pick_controller import IN_VIEW_MARGIN_PX, RELEASE_CLEAR_M, ZONE_AHEAD_M
 
 
 class CarryWatch:
@@ -78,3 +85,59 @@ class CarryWatch:
             return None
         travel, _ = cell.encoder.read()
         return span - ahead - (travel - self.frame_travel_m)
+
+    # -- the carry itself ---------------------------------------------------------------------------
+    def _carry(self, att, phases) -> None:
+        cell = self.cell
+        t = cell.time_s
+        self.log.phase = f"carry to bin {att.class_name}"
+        drop, att.target_bin = self.drop_point(att.class_name, self.released_grasp)
+        q_drop, reason = self.planner.carry_goal(drop)
+        if q_drop is None:  # not from here: stop, back over the pick line at this height, and again from there
+            self._stop()
+            q_back = self._over_pick_line()
+            if q_back is not None:
+                self._move_rest(q_back)
+                q_drop, reason = self.planner.carry_goal(drop)
+        if q_drop is None:
+            att.result, att.reason = "lost", f"carry: {reason}"
+            cell.gripper_open()
+            return
+        path = self.motion.carry(*self._state(), q_drop)
+        if path is None:  # stop, then the quintic carry path (axis 1 first, then down)
+            self._stop()
+            path = self.planner.carry_path(cell.arm.target, q_drop)
+        self._follow_watching(path)
+        self._come_to_rest()
+        phases["carry"], t = cell.time_s - t, cell.time_s
+        self.log.phase = "release"
+        att.result = "released" if self.holding() else "lost"
+        cell.gripper_open(min(cell.gripper_travel_m, self.jaw_opening(self.released_grasp)), clear_m=RELEASE_CLEAR_M)
+        att.released_s_sim = cell.time_s
+        phases["release"] = cell.time_s - t
+        self.arm_in_view = False
+
+    def planned_carry(self, q_drop):
+        return self.motion.carry(*self._state(), q_drop)
+
+    def _stop(self) -> None:
+        """Bring the moving arm to rest, about where a full stop ends."""
+        cell = self.cell
+        q, qd = self._state()
+        if not np.any(qd):
+            return
+        q_stop = q + 0.5 * qd * cell.arm.config.acceleration_time_s
+        try:
+            cell.arm.follow(state_to_state(q, qd, q_stop, np.zeros_like(q), self.limits, cell.time_step_s),
+                            settle=False)
+        except MotionPlanningError:
+            cell.arm.settle()
+
+    def _over_pick_line(self):
+        """Joints with the TCP moved back over the pick line at its height and orientation (where
+        the stop-and-go cycle lifts), by IK from the current target; None when unreachable."""
+        cell = self.cell
+        T = cell.chain.forward(cell.arm.target)
+        T[:3, 3] -= cell.belt.along(T[:3, 3]) * cell.belt.direction
+        result = cell.arm.solver.solve(T, cell.arm.target)
+        return result.q if result.success else None

@@ -108,7 +108,8 @@ class Encoder:
             if step != self._step:
                 rng = np.random.default_rng([*self._seed, step])
                 self._step = step
-                self._noise = (float(rng.normal(0.0, self.noise_m)), float(rng.normal(0.0, self.noise_m / self.window_s)))
+                self._noise = (float(rng.normal(0.0, self.noise_m)),
+                               float(rng.normal(0.0, self.noise_m / self.window_s)))
             travel += self._noise[0]
             speed += self._noise[1]
         return travel, speed

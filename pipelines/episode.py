@@ -39,7 +39,8 @@ from pipelines.tracking_controller import TrackingController
 
 CONTROLLERS = {"tracking": TrackingController, "stop-and-go": StopAndGoController}
 RELEASE_SETTLE_STEPS = 120  # after the last action, before the bins are read
-ENCODER_STREAM, FAULT_STREAM = 1, 2  # the encoder's seed (seed, stream) and the faults' generator default_rng([seed, stream])
+# The encoder's noise seed (seed, ENCODER_STREAM); the faults' generator default_rng([seed, FAULT_STREAM]).
+ENCODER_STREAM, FAULT_STREAM = 1, 2
 
 
 def calibrate(scenario: Scenario, seed: int, calibration_file: str | None = None) -> tuple[np.ndarray, dict]:

@@ -13,12 +13,12 @@ Each cycle, from wherever the arm is (at a bin after a release, or waiting at ho
    ``approach_height_m``, all moving with the belt; the grasp is checked by the finger opening.
 5. **Keep up**: with the object up, if another object would leave the reachable window before
    the arm is back for it, the belt stops (and runs again after the next lift); a cell that
-   keeps up with its arrivals never stops it.
+   keeps up with its arrivals never stops it (pipelines/belt_window.py).
 6. **Carry**: a Ruckig move from the moving lift to rest over the bin of the detected class
    (kept high while over the belt, else through a stop and the carry path of the stop-and-go
    cycle); release; no return home while there is a next object to intercept. Where the camera
    sees too little of the belt upstream of the arm's reach for one frame a cycle, the belt stops
-   in time and a frame comes during the carry (pipelines/carry_watch.py).
+   in time and a frame comes during the carry (both in pipelines/carry_watch.py).
 
 Every move is checked against the static scenery before it runs (pipelines/carry_motion.py);
 should the joint readings still fall far behind the command (the arm held), the arm is freed by a
@@ -34,18 +34,17 @@ import numpy as np
 from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
+from pipelines.belt_window import BeltWindow
 from pipelines.carry_motion import CARRY_DIP_M
 from pipelines.carry_watch import CarryWatch
-from pipelines.pick_controller import RELEASE_CLEAR_M, ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
+from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
 
 RETURN_S = 2.2  # from a lift to the arm above the next object: carry, release, intercept (first guess)
 LEARNING_RATE = 0.3  # the running means of the cell's own intercept and return times follow each pick
 IDLE_STEPS = 48  # with nothing to pick, the controller looks again after this many physics steps (0.2 s)
 FRAME_TRAVEL_M = 0.1  # nothing picked since the last frame: the next one after this much belt travel [m]
 DWELL_S = 0.3  # the longest the TCP follows the object at grasp height while the fingers close
-CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
 TRACK_FROM_M = 0.7  # detections this far upstream of the pick line start tracks
-LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable window
 INTERCEPT_GUESS_S = 1.0  # first guess of the time to the intercept (the planner refines it; the mean learns it)
 # The quickest intercept the cell makes (household episodes: 0.44 s at the least of
 # 606, 0.48 s the 5th percentile): a track that would leave its window before a follow after this
@@ -61,7 +60,7 @@ FREE_STEP_RAD = 0.4
 BLIND_RETRY_DETECTIONS = 2  # a track needs this many sightings to be retried where the camera cannot see it
 
 
-class TrackingController(CarryWatch, LineController):
+class TrackingController(CarryWatch, BeltWindow, LineController):
     """The tracking cycle (module docstring). Tracks start wherever the camera sees the belt
     (TRACK_FROM_M upstream), so a fast belt's objects are known before they reach the arm."""
 
@@ -222,17 +221,6 @@ class TrackingController(CarryWatch, LineController):
         ``approach_height_m`` above the object's top."""
         return max(0.0, grasp.top_z_m + FINGERTIP_BEYOND_TCP_M - Tg[2, 3]) + self.scenario.grasp.approach_height_m
 
-    def _descend_s(self) -> float:
-        g = self.scenario.grasp
-        return 15.0 / 8.0 * g.approach_height_m / g.descend_speed_mps
-
-    def _lift_s(self) -> float:
-        return self._descend_s()
-
-    def _follow_s(self) -> float:
-        """A follow's duration [s]: descend, close, lift."""
-        return self._descend_s() + CLOSE_S + self._lift_s()
-
     def _profile(self, start_m: float, end_m: float, duration_s: float) -> np.ndarray:
         n = max(1, int(round(duration_s / self.cell.time_step_s)))
         return start_m + (end_m - start_m) * smoothstep5(np.arange(1, n + 1) / n)
@@ -306,109 +294,9 @@ class TrackingController(CarryWatch, LineController):
         back = phases.get("carry", 0.0) + phases.get("release", 0.0) + self.intercept_s
         self.return_s += a * (back - self.return_s)
 
-    def _hold_the_line(self, lead_s: float) -> None:
-        """Decide the belt, between follows: stop it when an open track would leave the reachable
-        window before the arm, ``lead_s`` from now, could have picked it (the cell cannot keep up
-        with the arrivals), run it otherwise."""
-        cell = self.cell
-        endangered = self._endangered(lead_s)
-        if endangered and cell.belt_running:
-            cell.belt_stop()
-        elif not endangered and not cell.belt_running:
-            cell.belt_start()
-
-    def _endangered(self, lead_s: float, passed_over=None) -> bool:
-        """Whether an open track would pass the end of its window (:meth:`_window_end`) by the end
-        of a follow that starts ``lead_s`` from now, were the belt running; with ``passed_over``
-        (the track chosen instead), only the tracks downstream of it, which the choice passed over
-        (those behind it the stop after its lift still holds). One already past its window's end is
-        out of reach and let go."""
-        cell = self.cell
-        travel, _ = cell.encoder.read()
-        ahead = cell.belt.speed_mps * (lead_s + self._follow_s())
-        chosen = -np.inf if passed_over is None else cell.belt.along(passed_over.T_base_tcp(travel)[:3, 3])
-        for t in self.tracks.open_tracks():
-            along = cell.belt.along(t.T_base_tcp(travel)[:3, 3])
-            if t is not passed_over and along > chosen and along <= self._window_end(t, travel) < along + ahead:
-                return True
-        return False
-
-    def _window_end(self, track, travel_m: float) -> float:
-        """How far downstream [m] a follow on ``track`` may end: LEAVE_MARGIN_M inside the reachable
-        window, and inside what the arm reaches across the belt where the track lies
-        (PickPlanner.reach_end_m)."""
-        return self._window_end_at(self.cell.belt.across(track.T_base_tcp(travel_m)[:3, 3]))
-
-    def _window_end_at(self, across_m: float) -> float:
-        reach = self.planner.reach_end_m(across_m, -ZONE_BEHIND_M, ZONE_AHEAD_M)
-        return min(ZONE_AHEAD_M, reach) - LEAVE_MARGIN_M
-
-    def _nearest_window_end(self) -> float:
-        """The nearest end [m along] of the reachable window across the belt (:meth:`_window_end`
-        on lines at its edges, quarters and centre, of those the arm reaches at all; -inf when
-        it reaches none)."""
-        w = self.cell.belt.width_m / 2
-        ends = [self._window_end_at(a) for a in np.linspace(-w, w, 5)]
-        reached = [e for e in ends if np.isfinite(e)]
-        return min(reached) if reached else -np.inf
-
     def _abandon(self, att, start_wall, phases, release: bool = True) -> None:
         """End an attempt with the arm moving on (no return home: the next plan starts from here)."""
         if release:
             self.cell.gripper_open()
         self.finish(att, start_wall, phases)
 
-    def _carry(self, att, phases) -> None:
-        cell = self.cell
-        t = cell.time_s
-        self.log.phase = f"carry to bin {att.class_name}"
-        drop, att.target_bin = self.drop_point(att.class_name, self.released_grasp)
-        q_drop, reason = self.planner.carry_goal(drop)
-        if q_drop is None:  # not from here: stop, back over the pick line at this height, and again from there
-            self._stop()
-            q_back = self._over_pick_line()
-            if q_back is not None:
-                self._move_rest(q_back)
-                q_drop, reason = self.planner.carry_goal(drop)
-        if q_drop is None:
-            att.result, att.reason = "lost", f"carry: {reason}"
-            cell.gripper_open()
-            return
-        path = self.motion.carry(*self._state(), q_drop)
-        if path is None:  # stop, then the quintic carry path (axis 1 first, then down)
-            self._stop()
-            path = self.planner.carry_path(cell.arm.target, q_drop)
-        self._follow_watching(path)
-        self._come_to_rest()
-        phases["carry"], t = cell.time_s - t, cell.time_s
-        self.log.phase = "release"
-        att.result = "released" if self.holding() else "lost"
-        cell.gripper_open(min(cell.gripper_travel_m, self.jaw_opening(self.released_grasp)), clear_m=RELEASE_CLEAR_M)
-        att.released_s_sim = cell.time_s
-        phases["release"] = cell.time_s - t
-        self.arm_in_view = False
-
-    def planned_carry(self, q_drop):
-        return self.motion.carry(*self._state(), q_drop)
-
-    def _stop(self) -> None:
-        """Bring the moving arm to rest, about where a full stop ends."""
-        cell = self.cell
-        q, qd = self._state()
-        if not np.any(qd):
-            return
-        q_stop = q + 0.5 * qd * cell.arm.config.acceleration_time_s
-        try:
-            cell.arm.follow(state_to_state(q, qd, q_stop, np.zeros_like(q), self.limits, cell.time_step_s),
-                            settle=False)
-        except MotionPlanningError:
-            cell.arm.settle()
-
-    def _over_pick_line(self):
-        """Joints with the TCP moved back over the pick line at its height and orientation (where
-        the stop-and-go cycle lifts), by IK from the current target; None when unreachable."""
-        cell = self.cell
-        T = cell.chain.forward(cell.arm.target)
-        T[:3, 3] -= cell.belt.along(T[:3, 3]) * cell.belt.direction
-        result = cell.arm.solver.solve(T, cell.arm.target)
-        return result.q if result.success else None
