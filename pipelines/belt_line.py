@@ -7,25 +7,24 @@ through :class:`~pipelines.cell_interface.Encoder`) and builds the controller's
 
 Every ground-truth read of the task itself runs inside :meth:`BeltLine.truth`; with
 ``guard=True`` (the firewall test) the world's ground-truth accessors raise outside it, so a
-controller that reached for them would fail the test.
+controller that reached for them would fail the test (pipelines/ground_truth.py). The scorer's
+reads are in pipelines/scorer.py.
 """
 
 from __future__ import annotations
-
-import contextlib
 
 import numpy as np
 
 from app.sim.resting import base_speeds, fuse_static
 from app.sim.world import World
 from pipelines import interrupts
-from pipelines.metrics import PickRecord
+from pipelines.ground_truth import GroundTruth
 from pipelines.scenario_tables import FEEDS
+from pipelines.scorer import Scorer
 
 MISS_ALONG_M = 0.6  # past the pick line by this much [m] along the belt: out of reach, missed
 ON_BELT_M = 0.12  # an object's base within this height above the belt top is "on the belt"
 BELOW_BELT_M = 0.05  # ... and at most this far below it (resting on the belt, not fallen off)
-SAME_OBJECT_M = 0.1  # a grasp aimed within this of a body's centre (floor plan) was aimed at that body
 FLOOR_BAND_M = 0.1  # an object whose centre is this low, outside every bin, lies on the floor
 # "supply" feed: a due slot enters once the belt has moved this far since the last one entered
 # (room at the belt's entry for the widest group; slots that waited arrive closer than spacing_m).
@@ -47,54 +46,7 @@ class StepsInterrupted(Exception):
     (pipelines/interrupts.py): the controller's action in progress ends there."""
 
 
-class GroundTruthAccess(RuntimeError):
-    """Raised (with ``guard=True``) when something outside the task reads the world's ground truth."""
-
-
-class GuardedObjects(dict):
-    """The world's object registry (body -> SpawnedObject) that refuses reads outside the task."""
-
-    def __init__(self, line, items):
-        super().__init__(items)
-        self._line = line
-
-    def _check(self):
-        self._line.check_truth("objects")
-
-    def __getitem__(self, key):
-        self._check()
-        return super().__getitem__(key)
-
-    def get(self, key, default=None):
-        self._check()
-        return super().get(key, default)
-
-    def __iter__(self):
-        self._check()
-        return super().__iter__()
-
-    def __contains__(self, key):
-        self._check()
-        return super().__contains__(key)
-
-    def __len__(self):
-        self._check()
-        return super().__len__()
-
-    def items(self):
-        self._check()
-        return super().items()
-
-    def values(self):
-        self._check()
-        return super().values()
-
-    def keys(self):
-        self._check()
-        return super().keys()
-
-
-class BeltLine(World):
+class BeltLine(GroundTruth, Scorer, World):
     """The cell plus what a conveyor line adds: a feeder, a light barrier at the pick line (in
     "stop-and-go" mode the belt drive's interlock stops the belt when it is blocked), a servo that
     plays a joint path while anything else steps the world, and an observer called after every
@@ -157,36 +109,7 @@ class BeltLine(World):
         self.view_upstream_m = self._view_upstream_m()
         self.guard = guard
         if guard:
-            self.objects = GuardedObjects(self, self.objects)
-            held_body = self.gripper.held_body
-
-            def guarded_held_body():
-                self.check_truth("gripper.held_body")
-                return held_body()
-
-            self.gripper.held_body = guarded_held_body
-
-    # -- ground truth ------------------------------------------------------------------------
-    @contextlib.contextmanager
-    def truth(self):
-        """The task's own ground-truth reads (scoring, the sensors' simulation) run in here."""
-        self._truth_depth += 1
-        try:
-            yield
-        finally:
-            self._truth_depth -= 1
-
-    def check_truth(self, what: str) -> None:
-        if self.guard and self._truth_depth == 0:
-            raise GroundTruthAccess(f"{what}: ground truth read outside the task")
-
-    def object_pose(self, body: int) -> np.ndarray:
-        self.check_truth("object_pose")
-        return super().object_pose(body)
-
-    def object_position(self, body: int) -> tuple[float, float, float]:
-        self.check_truth("object_position")
-        return super().object_position(body)
+            self.guard_truth()
 
     # -- the belt -----------------------------------------------------------------------------
     @property
@@ -401,73 +324,3 @@ class BeltLine(World):
             reach = float(s)
         return reach
 
-    # -- the scorer ---------------------------------------------------------------------------
-    def on_close(self) -> None:
-        with self.truth():
-            self.grasped = self.gripper.held_body()
-            tcp_xy = self.arm.tcp_pose()[:2, 3]
-            self.aimed = self.grasped if self.grasped is not None else self.body_aimed_at(tcp_xy)
-            if self.aimed is not None:
-                self.aim_error_m = float(np.linalg.norm(self.object_pose(self.aimed)[:2, 3] - tcp_xy))
-
-    def on_release(self) -> None:
-        with self.truth():
-            self.released = self.gripper.held_body()
-
-    def body_aimed_at(self, grasp_xy) -> int | None:
-        """The object nearest (floor plan) to a grasp point (2,) [m], within SAME_OBJECT_M."""
-        with self.truth():
-            best, best_d = None, SAME_OBJECT_M
-            for body in sorted(self.objects):
-                d = float(np.linalg.norm(self.object_pose(body)[:2, 3] - np.asarray(grasp_xy)[:2]))
-                if d < best_d:
-                    best, best_d = body, d
-            return best
-
-    def _spawned(self, body: int):
-        with self.truth():
-            obj = self.objects.get(body)
-        return obj if obj is not None else next((o for o in reversed(self.spawned) if o.body == body), None)
-
-    def true_class(self, body: int) -> str:
-        obj = self._spawned(body)
-        return obj.class_name if obj is not None else ""
-
-    def record(self, index: int, body: int, **fields) -> PickRecord:
-        """A row for ``body`` with its true class and model."""
-        obj = self._spawned(body)
-        return PickRecord(index=index, body=body, true_class=obj.class_name if obj is not None else "",
-                          model=(obj.model or "") if obj is not None else "",
-                          fed_s_sim=self.fed_s.get(self.serial(body), float("nan")), **fields)
-
-    def grasp_error_m(self, body: int, T_base_tcp: np.ndarray) -> float:
-        """Horizontal distance [m] of a grasp from the body's centre."""
-        with self.truth():
-            return float(np.linalg.norm(self.object_pose(body)[:2, 3] - T_base_tcp[:2, 3]))
-
-    def score_placement(self, rec: PickRecord, body: int, falling: bool = False) -> None:
-        """Where ``body`` lies now: outcome "placed" (in a bin) or "dropped", the bin's name, and
-        whether it is a bin of its true class. ``falling``: just let go, so over a bin's opening
-        counts as in it (until :meth:`score_bins` reads where it came to rest)."""
-        with self.truth():
-            position = self.object_pose(body)[:3, 3] if body in self.objects else np.full(3, np.nan)
-        inside = [name for name, b in self.bins.items()
-                  if b.contains(position) or (falling and b.above_opening(position))]
-        self._score(rec, inside[0] if inside else "")
-
-    def _score(self, rec: PickRecord, bin_name: str) -> None:
-        rec.placed_bin = bin_name
-        rec.outcome = "placed" if bin_name else "dropped"
-        rec.correct = bool(bin_name) and self.bins[bin_name].class_name == rec.true_class
-
-    def score_bins(self, rows: dict[int, PickRecord]) -> None:
-        """Read the bins at the end (``rows``: serial -> record): an object counts where it finally
-        lies, or in the bin it was carried away in by a bin change."""
-        with self.truth():
-            for serial, p in rows.items():
-                if p.outcome not in ("placed", "dropped"):
-                    continue
-                if serial in self.emptied:
-                    self._score(p, self.emptied[serial])
-                elif p.body in self.objects and self.serial(p.body) == serial:
-                    self.score_placement(p, p.body)

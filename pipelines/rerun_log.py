@@ -134,7 +134,7 @@ class RerunLog:
 
     # -- what happened ----------------------------------------------------------------------------
     def camera_frame(self, view) -> None:
-        """A frame the controller got (pipelines.recorder.CameraView): images at most at the video
+        """A frame the controller got (pipelines.camera_view.CameraView): images at most at the video
         rate; the perceived clouds and grasps."""
         if view.time_s - self._last_image_s < self.min_frame_s - 1e-9:
             return

@@ -10,6 +10,7 @@ import pipelines.belt_line as belt_line
 from app.sim.online_trajectory import axis_limits, state_to_state
 from graspdemo.cli import main
 from pipelines.episode import Episode, run_episode
+from pipelines.ground_truth import GroundTruthAccess
 from pipelines.scenario import load_scenario
 
 BELT_SPEED_TOL_MPS = 0.01  # the TCP's velocity during the close, against the belt's
@@ -45,9 +46,9 @@ def test_the_controller_reads_no_ground_truth(tmp_path):
 def test_the_guard_refuses_a_ground_truth_read_outside_the_task(short):
     with belt_line.BeltLine(short.cell, np.random.default_rng(0), [], 0.5, "tracking", guard=True) as line:
         body = line.spawn("box", line.conveyor.pick_point[:2]).body
-        with pytest.raises(belt_line.GroundTruthAccess, match="object_pose"):
+        with pytest.raises(GroundTruthAccess, match="object_pose"):
             line.object_pose(body)
-        with pytest.raises(belt_line.GroundTruthAccess, match="objects"):
+        with pytest.raises(GroundTruthAccess, match="objects"):
             list(line.objects)
         with line.truth():
             assert line.object_pose(body).shape == (4, 4)
