@@ -120,15 +120,15 @@ def ranked_grasps(points_base, camera_position_base, rng: np.random.Generator, s
 
 def _why(candidates) -> str:
     """How many infeasible candidates failed each check (one may fail several)."""
-    from app import antipodal
+    from app import antipodal, jaw_boxes
 
     counts = {
         "collide with the scene": sum(c.terms["scene_collisions"] > 0 for c in candidates),
-        "collide with the object": sum(c.terms["object_collisions"] > antipodal.OBJECT_COLLISION_POINTS
+        "collide with the object": sum(c.terms["object_collisions"] > jaw_boxes.OBJECT_COLLISION_POINTS
                                        for c in candidates),
-        "have the fingertips too low": sum(c.terms["fingertip_height_m"] < antipodal.MIN_SUPPORT_CLEARANCE_M - 1e-9
+        "have the fingertips too low": sum(c.terms["fingertip_height_m"] < jaw_boxes.MIN_SUPPORT_CLEARANCE_M - 1e-9
                                            for c in candidates),
-        "are too wide or too narrow": sum(not antipodal.MIN_WIDTH_M <= c.width_m < antipodal.MAX_WIDTH_M
+        "are too wide or too narrow": sum(not antipodal.MIN_WIDTH_M <= c.width_m < jaw_boxes.MAX_WIDTH_M
                                           for c in candidates),
     }
     return ", ".join(f"{n} {what}" for what, n in counts.items() if n) or "contacts outside the friction cone"

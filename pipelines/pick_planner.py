@@ -14,7 +14,7 @@ from app.spatial import rot_z
 
 # The top-down grasp across an object's top face (the primitives' grasp, and every object's when
 # no planned grasp is reached) puts the TCP at most this far below the object's top. The wrist
-# would allow app.antipodal.WRIST_REACH_M; the primitive scenarios' figures are measured at this
+# would allow app.jaw_boxes.WRIST_REACH_M; the primitive scenarios' figures are measured at this
 # depth, which holds boxes and upright cylinders by their top 42 mm.
 MAX_TCP_BELOW_TOP_M = 0.012
 MIN_ARM_CLEARANCE_M = 0.01  # arm links to belt, bins and floor at the grasp configuration

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app import antipodal
+from app import antipodal, jaw_boxes
 from app.antipodal import GraspCandidate, plan_grasps
 
 BELT_Z = 0.8
@@ -150,12 +150,12 @@ def _in_jaws(candidate, points):
     """Which of ``points`` lie in the candidate's finger boxes (open by the pre-grasp margin, swept
     SWEEP_M back along the approach: the descent) and which between its pads."""
     q = (points - candidate.T_base_tcp[:3, 3]) @ candidate.T_base_tcp[:3, :3]
-    tip = antipodal.FINGERTIP_BEYOND_TCP_M
-    open_half = min(candidate.width_m + antipodal.PREGRASP_MARGIN_M, antipodal.MAX_WIDTH_M) / 2
-    slab = (np.abs(q[:, 0]) <= antipodal.FINGER_WIDTH_M / 2) & (q[:, 2] <= tip)
-    fingers = (slab & (q[:, 2] >= tip - antipodal.FINGER_DEPTH_M - SWEEP_M)
-               & (np.abs(q[:, 1]) >= open_half) & (np.abs(q[:, 1]) <= open_half + antipodal.FINGER_THICKNESS_M))
-    between = slab & (q[:, 2] >= tip - antipodal.FINGER_DEPTH_M) & (np.abs(q[:, 1]) < open_half)
+    tip = jaw_boxes.FINGERTIP_BEYOND_TCP_M
+    open_half = min(candidate.width_m + antipodal.PREGRASP_MARGIN_M, jaw_boxes.MAX_WIDTH_M) / 2
+    slab = (np.abs(q[:, 0]) <= jaw_boxes.FINGER_WIDTH_M / 2) & (q[:, 2] <= tip)
+    fingers = (slab & (q[:, 2] >= tip - jaw_boxes.FINGER_DEPTH_M - SWEEP_M)
+               & (np.abs(q[:, 1]) >= open_half) & (np.abs(q[:, 1]) <= open_half + jaw_boxes.FINGER_THICKNESS_M))
+    between = slab & (q[:, 2] >= tip - jaw_boxes.FINGER_DEPTH_M) & (np.abs(q[:, 1]) < open_half)
     return fingers, between
 
 
@@ -163,7 +163,7 @@ def _check_frame(c: GraspCandidate):
     R = c.T_base_tcp[:3, :3]
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) == pytest.approx(1.0, abs=1e-9)
     assert c.tilt_deg <= antipodal.MAX_TILT_DEG + 1e-6
-    assert c.terms["fingertip_height_m"] >= antipodal.MIN_SUPPORT_CLEARANCE_M - 1e-9
+    assert c.terms["fingertip_height_m"] >= jaw_boxes.MIN_SUPPORT_CLEARANCE_M - 1e-9
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.4, 1.2])
@@ -216,8 +216,8 @@ def test_the_mug_handle_blocks_grasps_that_would_pass_through_it():
     handle_base = handle + _origin()
     through = [c for c in every if _in_jaws(c, handle_base)[0].sum() > 20]
     assert through, "no sampled candidate reaches the handle: the test shows nothing"
-    assert not any(c.feasible for c in through if c.terms["object_collisions"] > antipodal.OBJECT_COLLISION_POINTS)
-    assert all(not c.feasible or c.terms["object_collisions"] <= antipodal.OBJECT_COLLISION_POINTS for c in every)
+    assert not any(c.feasible for c in through if c.terms["object_collisions"] > jaw_boxes.OBJECT_COLLISION_POINTS)
+    assert all(not c.feasible or c.terms["object_collisions"] <= jaw_boxes.OBJECT_COLLISION_POINTS for c in every)
 
 
 def test_thin_plate_is_closed_across_its_narrow_side_with_the_tips_above_the_belt():
@@ -229,7 +229,7 @@ def test_thin_plate_is_closed_across_its_narrow_side_with_the_tips_above_the_bel
     _check_frame(best)
     assert abs(_rot_z(yaw)[:, 1] @ best.T_base_tcp[:3, 1]) >= AXIS_TOL
     assert best.width_m == pytest.approx(size[1], abs=WIDTH_TOL_M)
-    assert best.terms["fingertip_height_m"] >= antipodal.MIN_SUPPORT_CLEARANCE_M
+    assert best.terms["fingertip_height_m"] >= jaw_boxes.MIN_SUPPORT_CLEARANCE_M
 
 
 def test_a_plate_wider_than_the_stroke_both_ways_gets_no_straddling_grasp():
@@ -237,8 +237,8 @@ def test_a_plate_wider_than_the_stroke_both_ways_gets_no_straddling_grasp():
     pts, nrm = _view(*_box(rng, (0.18, 0.15, 0.01), 80_000), 0.3, _origin())
     for c in plan_grasps(pts, nrm, np.random.default_rng(0), support_z_m=BELT_Z):
         _check_frame(c)
-        assert c.width_m <= antipodal.MAX_WIDTH_M
-        assert c.terms["object_collisions"] <= antipodal.OBJECT_COLLISION_POINTS
+        assert c.width_m <= jaw_boxes.MAX_WIDTH_M
+        assert c.terms["object_collisions"] <= jaw_boxes.OBJECT_COLLISION_POINTS
 
 
 def test_scene_points_in_the_jaws_make_a_grasp_infeasible():
@@ -265,14 +265,14 @@ def test_the_jaws_open_wider_only_as_far_as_a_neighbour_leaves_room():
     pts, nrm = _view(*_box(rng, size), 0.0, _origin())
     alone = _best(pts, nrm)
     checked = (alone.width_m + antipodal.PREGRASP_MARGIN_M) / 2
-    widest = min(checked + max(antipodal.OPENING_STEPS_M), antipodal.MAX_WIDTH_M / 2)
+    widest = min(checked + max(jaw_boxes.OPENING_STEPS_M), jaw_boxes.MAX_WIDTH_M / 2)
     assert alone.opening_m == pytest.approx(widest, abs=1e-6)
     # A neighbour's wall on one finger's side, 25 mm beyond where that finger's outer face is at
     # the checked opening, as tall as the box: that finger's pad may move out by less than 25 mm.
     y_axis, centre = alone.T_base_tcp[:3, 1], alone.T_base_tcp[:3, 3]
     gap = 0.025
     offsets = rng.uniform(-0.02, 0.02, (300, 2))
-    wall = (centre + (checked + antipodal.FINGER_THICKNESS_M + gap) * y_axis
+    wall = (centre + (checked + jaw_boxes.FINGER_THICKNESS_M + gap) * y_axis
             + offsets[:, :1] * alone.T_base_tcp[:3, 0])
     wall[:, 2] = BELT_Z + rng.uniform(0.0, size[2], 300)
     near = plan_grasps(pts, nrm, np.random.default_rng(0), scene_points_base=wall, support_z_m=BELT_Z,
@@ -280,7 +280,7 @@ def test_the_jaws_open_wider_only_as_far_as_a_neighbour_leaves_room():
     same = min(near, key=lambda c: np.abs(c.T_base_tcp - alone.T_base_tcp).max())
     assert np.abs(same.T_base_tcp - alone.T_base_tcp).max() < 1e-9 and same.feasible
     assert checked + 0.015 - 1e-9 <= same.opening_m < checked + gap
-    assert all(c.opening_m >= min(c.width_m + antipodal.PREGRASP_MARGIN_M, antipodal.MAX_WIDTH_M) / 2 - 1e-6
+    assert all(c.opening_m >= min(c.width_m + antipodal.PREGRASP_MARGIN_M, jaw_boxes.MAX_WIDTH_M) / 2 - 1e-6
                for c in near)
 
 
@@ -306,7 +306,7 @@ def test_candidates_are_ranked_and_carry_their_terms():
     for c in found:
         parts = sum(antipodal.WEIGHTS[k] * c.terms[k] for k in antipodal.WEIGHTS)
         assert c.score == pytest.approx(parts, abs=1e-12)
-        assert antipodal.MIN_WIDTH_M <= c.width_m <= antipodal.MAX_WIDTH_M
+        assert antipodal.MIN_WIDTH_M <= c.width_m <= jaw_boxes.MAX_WIDTH_M
 
 
 def test_a_tighter_tilt_limit_is_respected():
@@ -461,9 +461,9 @@ def test_every_feasible_candidate_keeps_the_limits(sx, sy, sz, yaw, tilt, seed):
         R = c.T_base_tcp[:3, :3]
         assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) == pytest.approx(1.0, abs=1e-9)
         assert c.tilt_deg <= tilt + 1e-6
-        assert antipodal.MIN_WIDTH_M <= c.width_m <= antipodal.MAX_WIDTH_M
-        assert c.terms["fingertip_height_m"] >= antipodal.MIN_SUPPORT_CLEARANCE_M - 1e-9
-        assert c.terms["object_collisions"] <= antipodal.OBJECT_COLLISION_POINTS
+        assert antipodal.MIN_WIDTH_M <= c.width_m <= jaw_boxes.MAX_WIDTH_M
+        assert c.terms["fingertip_height_m"] >= jaw_boxes.MIN_SUPPORT_CLEARANCE_M - 1e-9
+        assert c.terms["object_collisions"] <= jaw_boxes.OBJECT_COLLISION_POINTS
         assert np.isfinite(c.score) and 0.0 <= c.score <= 1.0
 
 
@@ -488,9 +488,9 @@ def test_no_grasp_reaches_deeper_than_the_wrist_allows():
     pts, nrm = _view(*_box(rng, (0.05, 0.06, 0.12)), 0.3, _origin())
     found = plan_grasps(pts, nrm, np.random.default_rng(0), support_z_m=BELT_Z)
     assert found
-    limit = antipodal.WRIST_REACH_M + antipodal.PAD_MARGIN_M
+    limit = jaw_boxes.WRIST_REACH_M + jaw_boxes.PAD_MARGIN_M
     for c in found:
         local = (pts - c.T_base_tcp[:3, 3]) @ c.T_base_tcp[:3, :3]  # points in the TCP frame (z: approach)
-        near_axis = np.abs(local[:, :2]).max(axis=1) <= antipodal.WRIST_RADIUS_M
+        near_axis = np.abs(local[:, :2]).max(axis=1) <= jaw_boxes.WRIST_RADIUS_M
         behind = near_axis & (local[:, 2] < -limit)
-        assert behind.sum() <= antipodal.OBJECT_COLLISION_POINTS, (c.family, c.tilt_deg)
+        assert behind.sum() <= jaw_boxes.OBJECT_COLLISION_POINTS, (c.family, c.tilt_deg)

@@ -1,10 +1,10 @@
-"""The arm's wrist behind the TCP: the grasp planner's keep-out depth (app.antipodal.WRIST_REACH_M)
+"""The arm's wrist behind the TCP: the grasp planner's keep-out depth (app.jaw_boxes.WRIST_REACH_M)
 against the real link geometry in PyBullet, over the pick zone, jaw yaws and tilted approaches."""
 
 import numpy as np
 import pytest
 
-from app import antipodal
+from app import jaw_boxes
 from app.sim import BeltConfig, CellConfig, World
 from app.sim.arm import top_down_pose
 from app.spatial import rot_x
@@ -48,6 +48,6 @@ def test_the_wrist_stays_behind_the_planners_keep_out_depth(world, along_m, acro
     world.arm.reset(result.q)
     T_tcp = world.arm.tcp_pose()
     assert np.allclose(T_tcp[:3, 3], T[:3, 3], atol=1e-3)
-    keep_out = antipodal.WRIST_REACH_M + antipodal.PAD_MARGIN_M
+    keep_out = jaw_boxes.WRIST_REACH_M + jaw_boxes.PAD_MARGIN_M
     assert not _touches(world, T_tcp, keep_out + 0.005)  # the margin the planner's docs claim
     assert _touches(world, T_tcp, 0.06)  # the probe does find the wrist a little further back
