@@ -9,7 +9,9 @@ belt, measured on its cloud, lies within its class's range (HEIGHT_TOLERANCE_M e
 side), the class holds at least MIN_CLASS_SHARE of the detection's object probability, and, for a
 curved class (every model's top surface below CURVED_MODEL_SHARE on one plane), the cloud shows
 no flat face (its largest plane holds at most CURVED_CLOUD_SHARE of its points above the belt);
-otherwise, in a cell with ``other`` bins, the object is ``other``.
+otherwise, in a cell with ``other`` bins, the object is ``other``. A track's class is the most
+voted over its sightings (:func:`class_vote`): a misfit height or shape votes wholly ``other``; a
+fitting one splits its vote between the label (its class share) and ``other`` (the rest).
 
 The duck stands 7.1-9.5 cm upright, 5.4-7.2 cm on its side and up to 10.9 cm tilted; a yellow
 brick the detector calls duck stands 4.7-6.4 cm, so height alone cannot tell a lying duck from
@@ -68,19 +70,37 @@ def curved_classes(classes, models=()) -> frozenset[str]:
     return frozenset(out)
 
 
+def class_vote(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str,
+               plane_share=None, curved: frozenset[str] = frozenset()) -> tuple[str, dict[str, float]]:
+    """The class a detection is given (module docstring), and its votes among its track's
+    sightings: class -> weight, summing to 1.
+
+    The object's height or shape does not fit the label's class: ``fallback``, its whole vote
+    (what the object measures). Height and shape fit: the label when its class share reaches
+    MIN_CLASS_SHARE, else ``fallback``; the vote split between the label (its class share) and
+    ``fallback`` (the rest), so that one unsure sighting of a duck does not outvote a sure one and
+    several unsure ones still add up to the label the detector keeps giving. A class with no known
+    height: the label, its whole vote. plane_share: the cloud's largest plane share above the belt
+    (app.cloud_shape), or a function returning it (called only where ``class_name`` is one of
+    ``curved`` and its height fits)."""
+    if class_name not in heights:
+        return class_name, {class_name: 1.0}
+    lo, hi = heights[class_name]
+    measured = lo - HEIGHT_TOLERANCE_M <= height_m <= hi + HEIGHT_TOLERANCE_M
+    if measured and class_name in curved and plane_share is not None:
+        share = plane_share() if callable(plane_share) else plane_share
+        measured = share <= CURVED_CLOUD_SHARE
+    if not measured or class_name == fallback:
+        return fallback, {fallback: 1.0}
+    share = min(max(float(class_share), 0.0), 1.0)
+    return (class_name if share >= MIN_CLASS_SHARE else fallback), {class_name: share, fallback: 1.0 - share}
+
+
 def checked_class(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str,
                   plane_share=None, curved: frozenset[str] = frozenset()) -> str:
-    """``class_name`` when the detection fits it (module docstring), else ``fallback``.
-    plane_share: the cloud's largest plane share above the belt (app.cloud_shape), or a function
-    returning it (called only where ``class_name`` is one of ``curved`` and the rest fits)."""
-    if class_name not in heights:
-        return class_name
-    lo, hi = heights[class_name]
-    fits = lo - HEIGHT_TOLERANCE_M <= height_m <= hi + HEIGHT_TOLERANCE_M and class_share >= MIN_CLASS_SHARE
-    if fits and class_name in curved and plane_share is not None:
-        share = plane_share() if callable(plane_share) else plane_share
-        fits = share <= CURVED_CLOUD_SHARE
-    return class_name if fits else fallback
+    """``class_name`` when the detection fits it (module docstring), else ``fallback``
+    (:func:`class_vote`'s class)."""
+    return class_vote(class_name, class_share, height_m, heights, fallback, plane_share, curved)[0]
 
 
 def cloud_plane_share(points_base, belt_top_z: float) -> float:

@@ -50,6 +50,9 @@ class PerceivedObject:
     # the object wherever the top-down pose is tracked to. Empty when not planned.
     planned: tuple = ()
     class_share: float = 1.0  # the detection's (detectors.detection.Detection)
+    # Its votes among its track's sightings, class -> weight (pipelines/class_check.py); None: its
+    # class, wholly.
+    votes: dict | None = None
     # Planned on its cloud with no feasible grasp, its top-down grasp a pinch narrower than
     # HEMMED_PINCH_M and its cloud within HEMMED_M of another
     # object's: what the jaws would close on may be a part of that neighbour (a mug's handle
@@ -85,7 +88,8 @@ def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndar
     ``ply_dir`` each object's cloud is written there as PLY. ``plan_for(class_name) -> bool``:
     which objects also get grasps planned on their cloud (``planned``), the other objects' clouds
     as their scene, the belt at ``support_z_m``, sampled with ``rng``. ``relabel(object) ->
-    class_name``: the class each object is given before the planning (default: the detector's).
+    (class_name, votes)``: the class each object is given before the planning (default: the
+    detector's) and its votes among its track's sightings (class -> weight).
     """
     depth_m = np.asarray(depth_m)
     if depth_m.ndim != 2:
@@ -111,7 +115,7 @@ def perceive(detections, depth_m: np.ndarray, K: np.ndarray, T_base_cam: np.ndar
     if relabel is not None:
         import dataclasses
 
-        out = [dataclasses.replace(o, class_name=relabel(o)) for o in out]
+        out = [dataclasses.replace(o, **dict(zip(("class_name", "votes"), relabel(o)))) for o in out]
     if plan_for is not None:
         out = [_with_planned(o, out, T_base_cam, support_z_m, rng) if plan_for(o.class_name) else o for o in out]
     return out

@@ -29,7 +29,7 @@ from app.sim.objects import PRIMITIVES
 from app.sim.online_trajectory import axis_limits
 from pipelines.bin_fill import BinFill
 from pipelines.carry_motion import CarryMotion
-from pipelines.class_check import checked_class, class_heights, cloud_plane_share, curved_classes
+from pipelines.class_check import class_heights, class_vote, cloud_plane_share, curved_classes
 from pipelines.metrics import Attempt
 from pipelines.pick_planner import PickPlanner
 from pipelines.tracks import TrackBook
@@ -115,7 +115,7 @@ class LineController:
         distinct = distinct_detections(seen.detections)
         whole = [d for d in distinct if not touches_edge(d.mask)]
         perceived = perceive(whole, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m,
-                             plan_for=self._plans_on_cloud, relabel=self._checked_class if self.heights else None,
+                             plan_for=self._plans_on_cloud, relabel=self._class_vote if self.heights else None,
                              support_z_m=float(self.cell.belt.pick_point[2]), rng=self.rng)
         cut_off = [d for d in distinct if touches_edge(d.mask)]
         partial = perceive(cut_off, seen.depth_m, seen.K, self.cell.T_base_cam, far_m=seen.far_m) if cut_off else []
@@ -129,10 +129,11 @@ class LineController:
         self.tracks.update(in_zone, seen.travel_m, self.in_view, partial=partial)
         return seen.travel_m
 
-    def _checked_class(self, obj) -> str:
-        """The class ``obj`` (a perceived object) is sorted as: its label if it fits it, else ``other``."""
+    def _class_vote(self, obj) -> tuple[str, dict[str, float]]:
+        """The class ``obj`` (a perceived object) is given: its label if it fits it, else ``other``;
+        and its votes among its track's sightings (pipelines/class_check.py)."""
         belt = self.cell.belt_top_z
-        return checked_class(obj.class_name, obj.class_share, obj.grasp.top_z_m - belt, self.heights, OTHER,
+        return class_vote(obj.class_name, obj.class_share, obj.grasp.top_z_m - belt, self.heights, OTHER,
                              plane_share=lambda: cloud_plane_share(obj.points_base, belt), curved=self.curved)
 
     def _plans_on_cloud(self, class_name: str) -> bool:

@@ -48,7 +48,7 @@ class Track:
 
     @property
     def class_name(self) -> str:
-        """The most voted class (ties: the first seen)."""
+        """The most voted class (votes weighted: pipelines/class_check.py; ties: the first seen)."""
         return self.votes.most_common(1)[0][0] if self.votes else ""
 
     def class_among(self, classes) -> str:
@@ -146,7 +146,7 @@ class TrackBook:
                 track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
             track.planned = getattr(obj, "planned", ())
             track.hemmed_in = bool(getattr(obj, "hemmed_in", False))
-            track.votes[obj.class_name] += 1
+            track.votes.update(getattr(obj, "votes", None) or {obj.class_name: 1.0})
             track.scores.append(float(obj.score))
             track.detections += 1
             track.unseen = 0

@@ -10,6 +10,7 @@ from pipelines.class_check import (
     MIN_CLASS_SHARE,
     checked_class,
     class_heights,
+    class_vote,
     cloud_plane_share,
     curved_classes,
 )
@@ -96,3 +97,30 @@ def test_a_label_that_does_not_fit_goes_to_the_fallback():
     assert checked_class("duck", 0.99, 0.102 + HEIGHT_TOLERANCE_M / 2, heights, "other") == "duck"
     assert checked_class("duck", MIN_CLASS_SHARE / 2, 0.085, heights, "other") == "other"  # an unsure label
     assert checked_class("box", 0.3, 0.5, heights, "other") == "box"  # no known height: kept
+
+
+def test_a_fitting_label_splits_its_vote_a_misfit_votes_wholly_for_the_fallback():
+    """A misfit height votes wholly for the fallback; a fitting one splits its vote between the
+    label (its class share) and the fallback: one unsure sighting of a duck does not outvote a
+    sure one, however the frames come, and a label given unsurely again and again still wins."""
+    from pipelines.tracks import TrackBook
+    from tests.test_tracks import DIRECTION, seen
+
+    heights = {"duck": (0.077, 0.102)}
+    assert class_vote("duck", 0.99, 0.06, heights, "other") == ("other", {"other": 1.0})
+    cls, votes = class_vote("duck", 0.38, 0.085, heights, "other")
+    assert cls == "other" and votes["duck"] == pytest.approx(0.38) and votes["other"] == pytest.approx(0.62)
+    assert class_vote("box", 0.3, 0.5, heights, "other") == ("box", {"box": 1.0})
+
+    def track_class(shares) -> str:
+        book = TrackBook(DIRECTION)
+        for k, share in enumerate(shares):
+            cls, votes = class_vote("duck", share, 0.085, heights, "other")
+            sighting = seen(1.0, 0.1 * k, cls=cls)
+            book.update([type("Voted", (), {**sighting._asdict(), "votes": votes})()], travel_m=0.1 * k)
+        assert len(book.tracks) == 1
+        return book.tracks[0].class_name
+
+    assert track_class([0.38, 0.99]) == track_class([0.99, 0.38]) == "duck"
+    assert track_class([0.55]) == track_class([0.55, 0.55]) == "duck"
+    assert track_class([0.3, 0.4]) == "other"
