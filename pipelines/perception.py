@@ -53,10 +53,12 @@ class PerceivedObject:
     # Its votes among its track's sightings, class -> weight (pipelines/class_check.py); None: its
     # class, wholly.
     votes: dict | None = None
-    # Planned on its cloud with no feasible grasp, its top-down grasp a pinch narrower than
-    # HEMMED_PINCH_M and its cloud within HEMMED_M of another
-    # object's: what the jaws would close on may be a part of that neighbour (a mug's handle
-    # detected beside its body).
+    # Planned on its cloud with no feasible grasp and its cloud within HEMMED_M of another
+    # object's: every grasp the planner tried meets a neighbour, so the unchecked top-down
+    # fallback could push that one off the belt; it waits for the neighbour (TrackBook.deferred).
+    crowded: bool = False
+    # Crowded, and its top-down grasp a pinch narrower than HEMMED_PINCH_M: what the jaws would
+    # close on may be a part of that neighbour (a mug's handle detected beside its body).
     hemmed_in: bool = False
 
 
@@ -134,9 +136,9 @@ def _with_planned(obj: PerceivedObject, others: list[PerceivedObject], T_base_ca
                                scene_points_base=scene, support_z_m=support_z_m, min_width_m=CELL_MIN_WIDTH_M)
     T_inv = np.linalg.inv(obj.grasp.T_base_tcp)
     planned = tuple((T_inv @ c.T_base_tcp, float(c.width_m), c.family, float(c.opening_m)) for c in candidates)
-    hemmed = (not planned and obj.grasp.width_m < HEMMED_PINCH_M and scene is not None
-              and nearest_distance(obj.points_base, scene) <= HEMMED_M)
-    return dataclasses.replace(obj, planned=planned, hemmed_in=hemmed)
+    crowded = not planned and scene is not None and nearest_distance(obj.points_base, scene) <= HEMMED_M
+    hemmed = crowded and obj.grasp.width_m < HEMMED_PINCH_M
+    return dataclasses.replace(obj, planned=planned, crowded=crowded, hemmed_in=hemmed)
 
 
 def nearest_distance(points: np.ndarray, others: np.ndarray) -> float:

@@ -45,6 +45,7 @@ class Track:
     planned: tuple = ()  # the latest sighting's planned grasps, relative to T_belt_tcp (perception)
     failed: list = field(default_factory=list)  # belt-frame TCP poses of its grasps that closed on nothing
     hemmed_in: bool = False  # the latest sighting's (perception.PerceivedObject.hemmed_in)
+    crowded: bool = False  # the latest sighting's (perception.PerceivedObject.crowded)
 
     @property
     def class_name(self) -> str:
@@ -146,6 +147,7 @@ class TrackBook:
                 track.T_belt_tcp, track.grasp, track.seen_travel_m = T_belt, obj.grasp, travel_m
             track.planned = getattr(obj, "planned", ())
             track.hemmed_in = bool(getattr(obj, "hemmed_in", False))
+            track.crowded = bool(getattr(obj, "crowded", track.hemmed_in))
             track.votes.update(getattr(obj, "votes", None) or {obj.class_name: 1.0})
             track.scores.append(float(obj.score))
             track.detections += 1
@@ -175,15 +177,19 @@ class TrackBook:
                 t.retry_after = max(t.retry_after, t.detections + 1)
 
     def deferred(self, track: Track) -> bool:
-        """Whether ``track`` waits for a neighbour: its latest sighting had no feasible grasp but a
-        narrow pinch, its cloud touching another's (``hemmed_in``), and an open track within
-        DUPLICATE_M is not hemmed in. That one is picked first; if the hemmed-in one was a part
-        of it (a mug's handle beside its body), it leaves with it, else it is seen again without
-        the neighbour (:meth:`doubt_neighbours`) and planned afresh."""
-        return track.hemmed_in and any(
-            t is not track and not t.hemmed_in
-            and np.linalg.norm(t.T_belt_tcp[:2, 3] - track.T_belt_tcp[:2, 3]) < DUPLICATE_M
-            for t in self.open_tracks())
+        """Whether ``track`` waits for a neighbour (an open track within DUPLICATE_M) to be picked
+        first: its latest sighting had no feasible grasp, its cloud touching another's
+        (``crowded``), and the neighbour is not crowded; or it was a narrow pinch as well
+        (``hemmed_in``) and the neighbour is not hemmed in. If the hemmed-in one was a part of the
+        neighbour (a mug's handle beside its body), it leaves with it; else it is seen again
+        without the neighbour (:meth:`doubt_neighbours`) and planned afresh, where the grasps the
+        neighbour blocked are free."""
+        def waits_for(t: Track) -> bool:
+            if t is track or np.linalg.norm(t.T_belt_tcp[:2, 3] - track.T_belt_tcp[:2, 3]) >= DUPLICATE_M:
+                return False
+            return (track.crowded and not t.crowded) or (track.hemmed_in and not t.hemmed_in)
+
+        return (track.crowded or track.hemmed_in) and any(waits_for(t) for t in self.open_tracks())
 
     def ready_tracks(self) -> list[Track]:
         """Open tracks that may be attempted now: not waiting to be seen again (``retry_after``)

@@ -103,8 +103,8 @@ def test_nearest_distance_between_clouds():
 
 
 def test_a_pinch_with_no_feasible_grasp_touching_another_object_is_hemmed_in(monkeypatch):
-    """The flag the controller defers a part by (a mug's handle detected beside its body); the
-    planner stubbed out to find nothing (what it finds is test_planned_grasps.py's)."""
+    """The flags the controller defers a part (a mug's handle detected beside its body) and a crowded
+    object by; the planner stubbed out to find nothing (what it finds is test_planned_grasps.py's)."""
     import pipelines.grasp_planner as grasp_planner
     from app.grasp import top_down_grasp
     from pipelines.perception import HEMMED_M, HEMMED_PINCH_M, PerceivedObject, _with_planned
@@ -127,4 +127,6 @@ def test_a_pinch_with_no_feasible_grasp_touching_another_object_is_hemmed_in(mon
     # An object of its own beside the body (the fallback grips it 6 cm wide) is tried as it is.
     block = obj(_block((-0.06 - HEMMED_M / 2, 0, 0.8), (-HEMMED_M / 2, 0.06, 0.85)))
     assert handle.grasp.width_m < HEMMED_PINCH_M < block.grasp.width_m
-    assert not _with_planned(block, [block, handle, body], np.eye(4), 0.8, None).hemmed_in
+    beside = _with_planned(block, [block, handle, body], np.eye(4), 0.8, None)
+    assert beside.crowded and not beside.hemmed_in  # it waits for its neighbour, as an object of its own
+    assert not _with_planned(block, [block, far], np.eye(4), 0.8, None).crowded

@@ -224,3 +224,24 @@ def test_hemmed_in_tracks_alone_or_side_by_side_are_not_deferred():
     book.update([Hemmed(*seen(1.0, 0.0), True), Hemmed(*seen(1.0, 0.06), True), Hemmed(*seen(1.0, 0.5), True)],
                 travel_m=0.0)
     assert not any(book.deferred(t) for t in book.tracks) and book.ready_tracks() == book.tracks
+
+
+def test_a_crowded_track_waits_for_a_neighbour_with_a_feasible_grasp():
+    """No feasible grasp with a neighbour touching (the top-down fallback could push it off the
+    belt): the neighbour first, then the crowded one once seen again, planned afresh."""
+    Crowded = namedtuple("Crowded", "grasp class_name score crowded")
+    book = TrackBook(DIRECTION)
+    book.update([Crowded(*seen(1.0, 0.0), True), seen(1.0, 0.07), Crowded(*seen(1.0, 0.5), True)], travel_m=0.0)
+    teddy, mug, alone = book.tracks
+    assert book.deferred(teddy) and not book.deferred(mug) and not book.deferred(alone)
+    assert book.ready_tracks() == [mug, alone]
+    mug.state = "done"
+    book.doubt_neighbours(mug)
+    assert teddy not in book.ready_tracks()
+    book.update([seen(1.0, 0.01), Crowded(*seen(1.0, 0.51), True)], travel_m=0.01)  # seen alone: feasible now
+    assert not teddy.crowded and book.ready_tracks() == [teddy, alone]
+    # Crowded side by side, neither with a feasible grasp: neither waits.
+    book2 = TrackBook(DIRECTION)
+    book2.update([Crowded(*seen(1.0, 0.0), True), Crowded(*seen(1.0, 0.07), True)], travel_m=0.0)
+    assert not any(book2.deferred(t) for t in book2.tracks)
+
