@@ -1,4 +1,5 @@
-"""The tracking cycle's belt decisions: the reachable window's end and when to stop the belt.
+"""The tracking cycle's follow (its height and timing) and belt decisions: the reachable window's
+end and when to stop the belt.
 
 An open track must be picked before its object passes the end of the reachable window
 (``LEAVE_MARGIN_M`` inside the zone's end, and inside what the arm reaches across the belt where the
@@ -8,13 +9,15 @@ belt stops, and runs again once none would (:meth:`BeltWindow._hold_the_line`). 
 up with its arrivals never stops the belt.
 
 A mixin of :class:`~pipelines.tracking_controller.TrackingController`: it uses the controller's
-cell, tracks, planner and scenario (the follow's timing from ``grasp``).
+cell, tracks, planner and scenario (the follow's height and timing from ``grasp``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
+from pipelines.belt_sync import smoothstep5
 from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M
 
 CLOSE_S = 0.15  # how long closing takes, for planning (measured: 0.07-0.2 s)
@@ -22,7 +25,7 @@ LEAVE_MARGIN_M = 0.05  # the whole follow must end this far inside the reachable
 
 
 class BeltWindow:
-    # -- a follow's timing ------------------------------------------------------------------------
+    # -- a follow's height and timing ------------------------------------------------------------------------
     def _descend_s(self) -> float:
         g = self.scenario.grasp
         return 15.0 / 8.0 * g.approach_height_m / g.descend_speed_mps
@@ -34,6 +37,15 @@ class BeltWindow:
         """A follow's duration [s]: descend, close, lift."""
         return self._descend_s() + CLOSE_S + self._lift_s()
 
+
+    def _approach_height(self, grasp, Tg) -> float:
+        """The TCP's height above the grasp pose before the descend: the finger tips
+        ``approach_height_m`` above the object's top."""
+        return max(0.0, grasp.top_z_m + FINGERTIP_BEYOND_TCP_M - Tg[2, 3]) + self.scenario.grasp.approach_height_m
+
+    def _profile(self, start_m: float, end_m: float, duration_s: float) -> np.ndarray:
+        n = max(1, int(round(duration_s / self.cell.time_step_s)))
+        return start_m + (end_m - start_m) * smoothstep5(np.arange(1, n + 1) / n)
 
     # -- the window and the belt ------------------------------------------------------------------
     def _hold_the_line(self, lead_s: float) -> None:

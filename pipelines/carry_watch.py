@@ -112,8 +112,9 @@ class CarryWatch:
         phases["carry"], t = cell.time_s - t, cell.time_s
         self.log.phase = "release"
         att.result = "released" if self.holding() else "lost"
-        cell.gripper_open(min(cell.gripper_travel_m, self.jaw_opening(self.released_grasp)), clear_m=RELEASE_CLEAR_M)
-        att.released_s_sim = cell.time_s
+        self.release_opening_m = min(cell.gripper_travel_m, self.jaw_opening(self.released_grasp))
+        cell.gripper_open(self.release_opening_m, clear_m=RELEASE_CLEAR_M)
+        att.released_s_sim = self.released_at_s = cell.time_s
         phases["release"] = cell.time_s - t
         self.arm_in_view = False
 

@@ -31,9 +31,8 @@ import time
 
 import numpy as np
 
-from app.sim.gripper import FINGERTIP_BEYOND_TCP_M
 from app.sim.online_trajectory import MotionPlanningError, state_to_state
-from pipelines.belt_sync import BeltClock, BeltSync, smoothstep5
+from pipelines.belt_sync import BeltClock, BeltSync
 from pipelines.belt_window import BeltWindow
 from pipelines.carry_motion import CARRY_DIP_M
 from pipelines.carry_watch import CarryWatch
@@ -57,6 +56,9 @@ SLOW_BELT_SHARE = 0.1
 # links caught on the scenery); it is freed by a move home from where it stands.
 BLOCKED_RAD = 0.3
 FREE_STEP_RAD = 0.4
+# After a release the fingers narrow for the next object no sooner than this [s]: the object let
+# go falls clear of the 12 cm pads (0.15 s of free fall from the TCP's height in the jaws).
+RELEASE_DROP_S = 0.25
 BLIND_RETRY_DETECTIONS = 2  # a track needs this many sightings to be retried where the camera cannot see it
 
 
@@ -77,6 +79,7 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         self.frame_travel_m = -np.inf  # the encoder reading of the last frame
         self.frame_time_s = 0.0  # the time of the last frame [s]
         self.view_start_m = None  # where the camera first sees the belt's centre line [m along], once known
+        self.released_at_s, self.release_opening_m = -np.inf, 0.0  # the last release: when, to what opening
 
     # -- the loop -----------------------------------------------------------------------------
     def act(self) -> None:
@@ -216,15 +219,6 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
             return False
         return bool(track.failed) or not track.hemmed_in
 
-    def _approach_height(self, grasp, Tg) -> float:
-        """The TCP's height above the grasp pose before the descend: the finger tips
-        ``approach_height_m`` above the object's top."""
-        return max(0.0, grasp.top_z_m + FINGERTIP_BEYOND_TCP_M - Tg[2, 3]) + self.scenario.grasp.approach_height_m
-
-    def _profile(self, start_m: float, end_m: float, duration_s: float) -> np.ndarray:
-        n = max(1, int(round(duration_s / self.cell.time_step_s)))
-        return start_m + (end_m - start_m) * smoothstep5(np.arange(1, n + 1) / n)
-
     # -- one pick -------------------------------------------------------------------------------
     def _pick(self, track, att, clock, T_belt, approach, t_arrive) -> None:
         cell, g = self.cell, self.scenario.grasp
@@ -234,8 +228,7 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         h = self._approach_height(track.grasp, self.sync.pose_at(T_belt, clock, t_arrive))
         t = cell.time_s
         self.log.phase = "intercept"
-        cell.gripper_preset(self.approach_opening(att, self.jaw_opening(track.grasp)))
-        cell.arm.follow(approach, settle=False)
+        self._intercept_presetting(approach, self.approach_opening(att, self.jaw_opening(track.grasp)))
         self.at_home, self.arm_in_view, self.view_changed = False, True, True
         phases["intercept"], t = cell.time_s - t, cell.time_s
         descend = self.sync.follow(T_belt, clock, cell.time_s, self._profile(h, 0.0, self._descend_s()),
@@ -286,6 +279,19 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         self._carry(att, phases)
         self._learn(phases)
         self.finish(att, start_wall, phases)
+
+    def _intercept_presetting(self, path, opening_m: float) -> None:
+        """Follow the intercept ``path`` with the fingers sent to ``opening_m`` on the way, but no
+        narrower than the last release's opening until RELEASE_DROP_S after it: the object let go
+        there falls clear of the pads first (fingers narrowed at once, as the arm left the bin,
+        caught a cylinder again and carried it back to the belt)."""
+        cell = self.cell
+        wait_s = self.released_at_s + RELEASE_DROP_S - cell.time_s
+        k = 0 if opening_m >= self.release_opening_m or wait_s <= 0 else int(np.ceil(wait_s / cell.time_step_s))
+        k = min(k, path.steps)
+        self._follow_part(path, 0, k)
+        cell.gripper_preset(opening_m)
+        self._follow_part(path, k, path.steps)
 
     def _learn(self, phases: dict) -> None:
         """Update the running means of the intercept and of lift-to-next-object."""

@@ -217,3 +217,36 @@ def test_encoder_noise_is_a_function_of_the_physics_step():
     assert once == often
     travels = np.array([r[0] for r in once]) - 1.0
     assert np.std(travels) > 0.0005 and len(set(travels)) == 20
+
+
+def test_the_fingers_narrow_for_the_next_object_only_once_the_released_one_has_dropped():
+    """The intercept after a release: the preset to a narrower opening waits RELEASE_DROP_S from
+    the release (the object let go falls clear of the pads first); a wider one, or one long after
+    the release, is sent at once."""
+    from app.sim.trajectory import JointPath
+    from pipelines.tracking_controller import RELEASE_DROP_S, TrackingController
+
+    class Cell:
+        time_step_s = 1 / 240
+
+        def __init__(self):
+            self.time_s, self.log = 10.0, []
+            self.arm = self
+
+        def follow(self, path, settle=False):
+            self.time_s += path.steps * self.time_step_s
+            self.log.append(("follow", path.steps))
+
+        def gripper_preset(self, opening_m):
+            self.log.append(("preset", round(self.time_s, 6)))
+
+    path = JointPath(np.zeros((240, 6)), np.zeros((240, 6)), 1 / 240)
+    for released_at, opening, preset_at in ((10.0, 0.03, 10.0 + RELEASE_DROP_S), (10.0, 0.06, 10.0),
+                                             (9.0, 0.03, 10.0)):
+        ctl = TrackingController.__new__(TrackingController)
+        ctl.cell = Cell()
+        ctl.released_at_s, ctl.release_opening_m = released_at, 0.05
+        ctl._intercept_presetting(path, opening)
+        presets = [t for what, t in ctl.cell.log if what == "preset"]
+        assert presets == [pytest.approx(preset_at, abs=1 / 240)], (released_at, opening)
+        assert sum(n for what, n in ctl.cell.log if what == "follow") == 240
