@@ -96,13 +96,6 @@ def class_vote(class_name: str, class_share: float, height_m: float, heights: di
     return (class_name if share >= MIN_CLASS_SHARE else fallback), {class_name: share, fallback: 1.0 - share}
 
 
-def checked_class(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str,
-                  plane_share=None, curved: frozenset[str] = frozenset()) -> str:
-    """``class_name`` when the detection fits it (module docstring), else ``fallback``
-    (:func:`class_vote`'s class)."""
-    return class_vote(class_name, class_share, height_m, heights, fallback, plane_share, curved)[0]
-
-
 def cloud_plane_share(points_base, belt_top_z: float) -> float:
     """The largest plane share (app.cloud_shape) of a cloud's points ABOVE_BELT_M above the belt."""
     P = np.asarray(points_base, dtype=float).reshape(-1, 3)

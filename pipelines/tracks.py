@@ -118,11 +118,11 @@ class TrackBook:
                     if d < ASSOCIATION_M:
                         pairs.append((d, i, t))
         matched: list[Track | None] = [None] * len(poses)
-        taken: list[Track] = []
+        taken: set[int] = set()
         for _, i, t in sorted(pairs, key=lambda p: (p[0], p[1])):
-            if matched[i] is None and not any(t is u for u in taken):
+            if matched[i] is None and t.id not in taken:
                 matched[i] = t
-                taken.append(t)
+                taken.add(t.id)
         return matched
 
     def update(self, perceived, travel_m: float, in_view=None, partial=()) -> list[Track]:

@@ -8,13 +8,17 @@ from pipelines.class_check import (
     CURVED_MODEL_SHARE,
     HEIGHT_TOLERANCE_M,
     MIN_CLASS_SHARE,
-    checked_class,
     class_heights,
     class_vote,
     cloud_plane_share,
     curved_classes,
 )
 from pipelines.scenario import load_scenario
+
+
+def checked_class(*args) -> str:
+    """The class :func:`class_vote` gives a detection."""
+    return class_vote(*args)[0]
 
 
 def test_built_in_classes_have_the_heights_of_their_size_ranges():
