@@ -62,6 +62,32 @@ class CarryMotion:
             first = path if first is None else first
         return first
 
+    def to_rest(self, q, qd, q_goal) -> JointPath | None:
+        """From (q, qd) to rest at ``q_goal``: one jerk-limited move, or, where that sweeps into
+        the scenery, two (the goal's arm shape taken on first, then axis 1 alone); None when
+        Ruckig finds no motion."""
+        dt = self.cell.time_step_s
+        zero = np.zeros_like(q)
+        try:
+            path = state_to_state(q, qd, q_goal, zero, self.limits, dt)
+            if self.collides(path):
+                q_via = self.reshaped(q, q_goal)[0]
+                path = state_to_state(q, qd, q_via, zero, self.limits, dt).then(
+                    state_to_state(q_via, zero, q_goal, zero, self.limits, dt))
+        except MotionPlanningError:
+            return None
+        return path
+
+    def move_to_rest(self, q_goal) -> None:
+        """The arm from its commanded state to rest at ``q_goal`` (:meth:`to_rest`), else by its
+        own joint move; not waited on to settle."""
+        arm = self.cell.arm
+        path = self.to_rest(arm.target.copy(), arm.target_velocity.copy(), q_goal)
+        if path is None:
+            arm.move_joints(q_goal, settle=False)
+        else:
+            arm.follow(path, settle=False)
+
     def _carry(self, q, qd, q_clear, q_drop) -> JointPath | None:
         chain, dt = self.cell.chain, self.cell.time_step_s
         try:

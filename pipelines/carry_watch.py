@@ -97,7 +97,7 @@ class CarryWatch:
             self._stop()
             q_back = self._over_pick_line()
             if q_back is not None:
-                self._move_rest(q_back)
+                self.motion.move_to_rest(q_back)
                 q_drop, reason = self.planner.carry_goal(drop)
         if q_drop is None:
             att.result, att.reason = "lost", f"carry: {reason}"

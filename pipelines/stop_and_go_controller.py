@@ -1,7 +1,9 @@
 """The stop-and-go cycle: the light barrier at the pick line stops the belt for each pick.
 
 The barrier stops the belt (the drive's interlock); with the belt stopped: a frame, the most
-downstream open track in the zone, a joint move above it, a linear descend, close, lift; the
+downstream open track in the zone, a jerk-limited move above it (the moves to and from home are
+Ruckig's too, pipelines/carry_motion.py: a speed-limited quintic swing overshot by up to 30 cm,
+the fingers striking the belt beside the object), a linear descend, close, lift; the
 grasp is checked by the finger opening after the lift and retried ``grasp.retries`` times from a
 fresh frame; the belt restarts once the object is up; carry to the bin of the detected class
 (pipelines/carry_motion.py), release, home. With nothing graspable at the barrier the belt
@@ -64,7 +66,8 @@ class StopAndGoController(LineController):
             self.log.phase = "retry" if attempt < g.retries else "give up"
             t = cell.time_s
             cell.gripper_open()
-            cell.arm.move_joints(cell.home_q)
+            self.motion.move_to_rest(cell.home_q)
+            cell.arm.settle()
             mark("retry", t)
             if attempt < g.retries:
                 before = track.detections
@@ -95,10 +98,8 @@ class StopAndGoController(LineController):
             return False, "IK: no collision-free solution for the grasp (any jaw direction)"
         att.grasp_T_base_tcp = T.tolist()
         cell.gripper_preset(self.approach_opening(att, self.jaw_opening(grasp)))  # fingers move while the arm does
-        move = arm.move_joints(q_above, settle=False)
+        self.motion.move_to_rest(q_above)
         t = mark("approach", t)
-        if not move.ok:
-            return False, f"approach: {move.reason}"
         self.log.phase = "descend"
         move = arm.move_linear(T, speed_mps=g.descend_speed_mps, settle=False)
         t = mark("descend", t)
@@ -145,7 +146,8 @@ class StopAndGoController(LineController):
         att.released_s_sim = cell.time_s
         t = mark("release", t)
         self.log.phase = "retreat"
-        arm.move_joints(cell.home_q)
+        self.motion.move_to_rest(cell.home_q)
+        arm.settle()
         mark("retreat", t)
         if move is None or not move.ok:
             att.reason = f"carry: {reason if move is None else move.reason}"

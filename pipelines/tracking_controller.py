@@ -31,7 +31,6 @@ import time
 
 import numpy as np
 
-from app.sim.online_trajectory import MotionPlanningError, state_to_state
 from pipelines.belt_sync import BeltClock, BeltSync
 from pipelines.belt_window import BeltWindow
 from pipelines.carry_motion import CARRY_DIP_M
@@ -122,31 +121,14 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         ways = [q + sign * FREE_STEP_RAD * np.eye(len(q))[axis] for axis in range(3) for sign in (-1.0, 1.0)]
         clearance = [self.cell.arm_clearance(w) for w in ways]
         if max(clearance) > 0.0:
-            self._move_rest(ways[int(np.argmax(clearance))])
+            self.motion.move_to_rest(ways[int(np.argmax(clearance))])
         self._go_home()
         return True
 
     def _go_home(self) -> None:
         """To the home pose, out of the camera's view."""
-        self._move_rest(self.cell.home_q)
+        self.motion.move_to_rest(self.cell.home_q)
         self.at_home, self.arm_in_view = True, False
-
-    def _move_rest(self, q_goal) -> None:
-        """To rest at ``q_goal``: one jerk-limited move, or, where that sweeps into the scenery,
-        two (the goal's arm shape taken on first, then axis 1 alone)."""
-        q, qd = self._state()
-        dt = self.cell.time_step_s
-        try:
-            path = state_to_state(q, qd, q_goal, np.zeros_like(q), self.limits, dt)
-            if self.motion.collides(path):
-                q_via = self.motion.reshaped(q, q_goal)[0]
-                first = state_to_state(q, qd, q_via, np.zeros_like(q), self.limits, dt)
-                second = state_to_state(q_via, np.zeros_like(q), q_goal, np.zeros_like(q), self.limits, dt)
-                path = first.then(second)
-        except MotionPlanningError:
-            self.cell.arm.move_joints(q_goal, settle=False)
-            return
-        self.cell.arm.follow(path, settle=False)
 
     # -- choosing and planning ------------------------------------------------------------------
     def _choose(self):

@@ -14,6 +14,7 @@ from pipelines.ground_truth import GroundTruthAccess
 from pipelines.scenario import load_scenario
 
 BELT_SPEED_TOL_MPS = 0.01  # the TCP's velocity during the close, against the belt's
+MAX_FOLLOW_LAG_RAD = 0.05  # any axis's reading behind its command, at any step of an episode
 
 
 @pytest.fixture(scope="module")
@@ -89,6 +90,25 @@ def test_both_belt_modes_place_every_object(short, tmp_path, mode):
 
     openings = [a["approach_opening_m"] for a in m["attempts"]]
     assert openings and all(JAW_CLEARANCE_M < o < 0.06 for o in openings)  # the stroke: 6 cm per finger
+
+
+@pytest.mark.parametrize("mode", ["tracking", "stop-and-go"])
+def test_the_joints_follow_their_command_in_both_modes(short, tmp_path, monkeypatch, mode):
+    """Every move is within the axes' acceleration and jerk limits, so the motors keep up: a move
+    the position control cannot follow overshoots (a swing home lagging 0.36 rad; an approach
+    overshooting 30 cm and the fingers striking the belt beside the object)."""
+    lags = []
+    step = belt_line.BeltLine.step
+
+    def watched_step(self, count=1):
+        for _ in range(int(count)):
+            step(self, 1)
+            lags.append(float(np.max(np.abs(self.arm.q() - self.arm.target))))
+
+    monkeypatch.setattr(belt_line.BeltLine, "step", watched_step)
+    m = run_episode(short.replace(belt={"mode": mode}), seed=2, out_dir=tmp_path, video=False)
+    assert m["placed_correct"] == 2
+    assert max(lags) < MAX_FOLLOW_LAG_RAD
 
 
 def test_spurious_detections_are_attempted_or_rejected_and_cost_no_object(short, tmp_path):
