@@ -2,8 +2,8 @@
 
 The barrier stops the belt (the drive's interlock); with the belt stopped: a frame, the most
 downstream open track in the zone, a jerk-limited move above it (the moves to and from home are
-Ruckig's too, pipelines/carry_motion.py: a speed-limited quintic swing overshot by up to 30 cm,
-the fingers striking the belt beside the object), a linear descend, close, lift; the
+Ruckig's too, pipelines/carry_motion.py: a quintic swing bounded in speed alone overshoots by up
+to 30 cm, the fingers striking the belt beside the object), a linear descend, close, lift; the
 grasp is checked by the finger opening after the lift and retried ``grasp.retries`` times from a
 fresh frame; the belt restarts once the object is up; carry to the bin of the detected class
 (pipelines/carry_motion.py), release, home. With nothing graspable at the barrier the belt
