@@ -35,7 +35,7 @@ class FrameDetector(Protocol):
     @property
     def classes(self) -> tuple[str, ...]: ...
 
-    def detect(self, frame) -> list[Detection]: ...
+    def detect(self, frame, min_score: float | None = None) -> list[Detection]: ...
 
 
 def mask_box_xyxy(mask: np.ndarray) -> np.ndarray:
@@ -79,8 +79,9 @@ class OracleDetector:
     def classes(self) -> tuple[str, ...]:
         return self._classes
 
-    def detect(self, frame) -> list[Detection]:
-        """Detections of ``frame`` (its ``segmentation``), in body-id order; [] when none."""
+    def detect(self, frame, min_score: float | None = None) -> list[Detection]:
+        """Detections of ``frame`` (its ``segmentation``), in body-id order; [] when none. Every
+        score is 1, so ``min_score`` changes nothing."""
         return self.detect_segmentation(frame.segmentation)
 
     def detect_segmentation(self, segmentation: np.ndarray) -> list[Detection]:
@@ -110,8 +111,11 @@ class RGBFrameDetector:
     def classes(self) -> tuple[str, ...]:
         return tuple(self.detector.classes)
 
-    def detect(self, frame) -> list[Detection]:
-        return self.detector.detect(frame.rgb)
+    def detect(self, frame, min_score: float | None = None) -> list[Detection]:
+        """The RGB detector on ``frame.rgb``; ``min_score`` (a threshold for this frame) where given."""
+        if min_score is None:
+            return self.detector.detect(frame.rgb)
+        return self.detector.detect(frame.rgb, min_score=min_score)
 
 
 def frame_detector(detector) -> FrameDetector:

@@ -63,11 +63,19 @@ class MaskRCNNDetector:
         return tuple(self.config.image_size_hw)
 
     @torch.inference_mode()
-    def detect(self, rgb: np.ndarray) -> list[Detection]:
-        """Detections in ``rgb`` (H, W, 3) uint8 RGB, best score first; [] when there are none."""
+    def detect(self, rgb: np.ndarray, min_score: float | None = None) -> list[Detection]:
+        """Detections in ``rgb`` (H, W, 3) uint8 RGB, best score first; [] when there are none.
+        ``min_score``: this frame's score threshold, in place of ``score_threshold``."""
         check_rgb(rgb, self.input_size_hw)
+        threshold = self.score_threshold if min_score is None else float(min_score)
+        if not 0.0 <= threshold <= 1.0:
+            raise ValueError(f"min_score: got {min_score!r}; expected a score in [0, 1]")
         image = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1).float().div_(255.0)
-        out = self.model([image])[0]
+        self.model.roi_heads.score_thresh = threshold
+        try:
+            out = self.model([image])[0]
+        finally:
+            self.model.roi_heads.score_thresh = self.score_threshold
         scores = out["scores"].cpu().numpy()
         labels = out["labels"].cpu().numpy()
         boxes = out["boxes"].cpu().numpy().astype(np.float64)
@@ -76,7 +84,7 @@ class MaskRCNNDetector:
             else np.ones(len(scores))
         detections = []
         for k in np.argsort(-scores, kind="stable"):
-            if scores[k] < self.score_threshold or not masks[k].any():
+            if scores[k] < threshold or not masks[k].any():
                 continue
             detections.append(Detection(class_name=self._classes[labels[k] - 1], label=int(labels[k]),
                                         score=float(scores[k]), box_xyxy=boxes[k], mask=masks[k],

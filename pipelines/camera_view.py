@@ -53,7 +53,7 @@ class WatchedDetector:
         self.classes = detector.classes
         self._recorder = recorder
 
-    def detect(self, frame) -> list:
-        detections = self.detector.detect(frame)
+    def detect(self, frame, min_score: float | None = None) -> list:
+        detections = self.detector.detect(frame, min_score=min_score)
         self._recorder.observed(frame, list(detections))
         return detections

@@ -149,12 +149,13 @@ class CellInterface:
         self._line.step(steps)
 
     # -- sensors --------------------------------------------------------------------------
-    def detect(self) -> Observation:
-        """A camera frame now, through the detector (masks, classes, scores)."""
+    def detect(self, min_score: float | None = None) -> Observation:
+        """A camera frame now, through the detector (masks, classes, scores); ``min_score``: the
+        score threshold for this frame, in place of the detector's own."""
         line = self._line
         travel, _ = self.encoder.read()
         frame = line.camera.render(line.steps)
-        detections = self._detector.detect(frame)
+        detections = self._detector.detect(frame, min_score=min_score)
         return Observation(list(detections), frame.depth_m, frame.K, self.far_m, line.time_s, travel)
 
     def barrier_blocked(self) -> bool:

@@ -28,8 +28,8 @@ class SpuriousDetections:
         self.classes = detector.classes
         self.injected = 0
 
-    def detect(self, frame) -> list[Detection]:
-        detections = list(self.detector.detect(frame))
+    def detect(self, frame, min_score: float | None = None) -> list[Detection]:
+        detections = list(self.detector.detect(frame, min_score=min_score))
         H, W = frame.depth_m.shape
         for _ in range(int(self.rng.poisson(self.per_frame))):
             r = int(self.rng.integers(RADIUS_PX[0], RADIUS_PX[1] + 1))

@@ -102,13 +102,14 @@ class LineController:
         self.curved = curved_classes(self.sorted_classes - {OTHER}, models)
 
     # -- perception ---------------------------------------------------------------------------
-    def observe(self) -> float:
-        """A frame into the tracks; returns the frame's encoder travel reading [m]."""
+    def observe(self, min_score: float | None = None) -> float:
+        """A frame into the tracks (``min_score``: its detections' score threshold, in place of the
+        detector's); returns the frame's encoder travel reading [m]."""
         from pipelines.masks import distinct_detections
         from pipelines.perception import perceive
 
         self.log.phase = "perceive"
-        seen = self.cell.detect()
+        seen = self.cell.detect(min_score)
         # Each object once (a part seen beside its whole, an object in two pieces, a mask over
         # touching objects: pipelines/masks.py); those cut off by the frame start no track (wait
         # for them) but tell that a track there is still on the belt (TrackBook.update).

@@ -6,8 +6,10 @@ Ruckig's too, pipelines/carry_motion.py: a quintic swing bounded in speed alone 
 to 30 cm, the fingers striking the belt beside the object), a linear descend, close, lift; the
 grasp is checked by the finger opening after the lift and retried ``grasp.retries`` times from a
 fresh frame; the belt restarts once the object is up; carry to the bin of the detected class
-(pipelines/carry_motion.py), release, home. With nothing graspable at the barrier the belt
-restarts with the barrier muted.
+(pipelines/carry_motion.py), release, home. With the barrier blocked and no track ready, a
+second frame is taken at SECOND_LOOK_SCORE (the detector's score threshold lowered for that
+frame: an object lying flat that the detector is unsure of); with still nothing graspable there
+the belt restarts with the barrier muted.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pipelines.pick_controller import RELEASE_CLEAR_M, ZONE_AHEAD_M, LineControl
 BELT_CHUNK_STEPS = 6  # while the belt runs, time passes in chunks this long
 MAX_TCP_LAG_M = 0.005  # TCP distance from the grasp pose after the descend (no settling waited for)
 BARRIER_MUTE_M = 0.15  # belt travel the barrier ignores after a restart past an object given up on
+SECOND_LOOK_SCORE = 0.25  # the detections' score threshold when the barrier is blocked and no track is ready
 
 
 class StopAndGoController(LineController):
@@ -37,11 +40,22 @@ class StopAndGoController(LineController):
         belt = self.cell.belt
         travel, _ = self.cell.encoder.read()
         self.tracks.forget_passed(travel, ZONE_AHEAD_M, belt.pick_point)
-        candidates = sorted(self.tracks.ready_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel)[:3, 3]))
+        candidates = self._candidates(travel)
+        if not candidates and self.cell.barrier_blocked():
+            # Something stands at the barrier that no track explains: a second look at the frame
+            # with a lower score threshold (an object lying flat, seen at an angle the detector
+            # is unsure of).
+            self.observe(min_score=SECOND_LOOK_SCORE)
+            candidates = self._candidates(travel)
         if not candidates:
             self.cell.belt_start(mute_m=BARRIER_MUTE_M if self.cell.barrier_blocked() else 0.0)
             return
         self._cycle(candidates[0])  # a belt stopped again meanwhile holds the next object: the next act's
+
+    def _candidates(self, travel_m: float) -> list:
+        """The ready tracks, most downstream first."""
+        belt = self.cell.belt
+        return sorted(self.tracks.ready_tracks(), key=lambda t: -belt.along(t.T_base_tcp(travel_m)[:3, 3]))
 
     def _cycle(self, track) -> None:
         g = self.scenario.grasp

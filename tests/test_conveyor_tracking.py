@@ -111,6 +111,32 @@ def test_the_joints_follow_their_command_in_both_modes(short, tmp_path, monkeypa
     assert max(lags) < MAX_FOLLOW_LAG_RAD
 
 
+def test_stop_and_go_looks_again_when_the_barrier_is_blocked_and_no_track_explains_it(short, tmp_path,
+                                                                                     monkeypatch):
+    """A detector that scores every object 0.3, under the usual 0.5 threshold: the first look at
+    each stop finds nothing, the second (pipelines/stop_and_go_controller.SECOND_LOOK_SCORE) finds
+    the object at the barrier, and the cell picks it."""
+    import dataclasses
+
+    import pipelines.episode as episode
+    from pipelines.stop_and_go_controller import SECOND_LOOK_SCORE
+
+    assert SECOND_LOOK_SCORE < 0.3
+    make = episode.make_detector
+
+    class Unsure:
+        def __init__(self, inner):
+            self.inner, self.classes = inner, inner.classes
+
+        def detect(self, frame, min_score=None):
+            found = [dataclasses.replace(d, score=0.3) for d in self.inner.detect(frame)]
+            return found if (0.5 if min_score is None else min_score) <= 0.3 else []
+
+    monkeypatch.setattr(episode, "make_detector", lambda *args, **kwargs: Unsure(make(*args, **kwargs)))
+    m = run_episode(short.replace(belt={"mode": "stop-and-go"}), seed=2, out_dir=tmp_path, video=False)
+    assert m["placed_correct"] == 2 and m["missed"] == 0 and m["false_attempts"] == 0
+
+
 def test_spurious_detections_are_attempted_or_rejected_and_cost_no_object(short, tmp_path):
     scenario = short.replace(faults={"spurious_detections_per_frame": 1.0}).with_objects(3)
     m = run_episode(scenario, seed=0, out_dir=tmp_path, video=False)

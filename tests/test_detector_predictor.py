@@ -64,6 +64,18 @@ def test_no_detections_is_an_empty_list(weights):
     assert strict.detect(np.zeros((H, W, 3), dtype=np.uint8)) == []
 
 
+def test_a_frame_may_lower_the_score_threshold_for_itself(weights):
+    """An untrained model scores its proposals about evenly over the classes: none reach 1.0, many
+    reach 0.05; the lowered threshold holds for that frame only."""
+    strict = MaskRCNNDetector.load(weights, score_threshold=1.0)
+    frame = np.random.default_rng(0).integers(0, 256, (H, W, 3), dtype=np.uint8)
+    lowered = strict.detect(frame, min_score=0.05)
+    assert lowered and all(d.score >= 0.05 for d in lowered)
+    assert strict.detect(frame) == [] and strict.model.roi_heads.score_thresh == 1.0
+    with pytest.raises(ValueError, match="min_score: got 1.5"):
+        strict.detect(frame, min_score=1.5)
+
+
 def test_evaluating_a_model_that_finds_nothing(weights, tmp_path):
     from detectors.coco_dataset import CocoSegmentation
     from detectors.engine import evaluate
