@@ -27,40 +27,20 @@ class GuardedObjects(dict):
         super().__init__(items)
         self._line = line
 
-    def _check(self):
+
+def _guarded(name: str):
+    read = getattr(dict, name)
+
+    def guarded(self, *args, **kwargs):
         self._line.check_truth("objects")
+        return read(self, *args, **kwargs)
 
-    def __getitem__(self, key):
-        self._check()
-        return super().__getitem__(key)
+    guarded.__name__ = name
+    return guarded
 
-    def get(self, key, default=None):
-        self._check()
-        return super().get(key, default)
 
-    def __iter__(self):
-        self._check()
-        return super().__iter__()
-
-    def __contains__(self, key):
-        self._check()
-        return super().__contains__(key)
-
-    def __len__(self):
-        self._check()
-        return super().__len__()
-
-    def items(self):
-        self._check()
-        return super().items()
-
-    def values(self):
-        self._check()
-        return super().values()
-
-    def keys(self):
-        self._check()
-        return super().keys()
+for _name in ("__getitem__", "get", "__iter__", "__contains__", "__len__", "items", "values", "keys"):
+    setattr(GuardedObjects, _name, _guarded(_name))
 
 
 class GroundTruth:
