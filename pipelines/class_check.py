@@ -11,7 +11,10 @@ curved class (every model's top surface below CURVED_MODEL_SHARE on one plane), 
 no flat face (its largest plane holds at most CURVED_CLOUD_SHARE of its points above the belt);
 otherwise, in a cell with ``other`` bins, the object is ``other``. A track's class is the most
 voted over its sightings (:func:`class_vote`): a misfit height or shape votes wholly ``other``; a
-fitting one splits its vote between the label (its class share) and ``other`` (the rest).
+fitting one splits its vote between the label (its class share) and ``other`` (the rest). A label
+of a class the cell has no bin for (a mug the detector calls box, in a cell sorting ducks) votes
+wholly ``other``, where that object is sent: such votes outweighed by one unsure duck label sent
+a mug to the duck bin.
 
 The duck stands 7.1-9.5 cm upright, 5.4-7.2 cm on its side and up to 10.9 cm tilted; a yellow
 brick the detector calls duck stands 4.7-6.4 cm, so height alone cannot tell a lying duck from
@@ -71,7 +74,8 @@ def curved_classes(classes, models=()) -> frozenset[str]:
 
 
 def class_vote(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str,
-               plane_share=None, curved: frozenset[str] = frozenset()) -> tuple[str, dict[str, float]]:
+               plane_share=None, curved: frozenset[str] = frozenset(),
+               binned: frozenset[str] | None = None) -> tuple[str, dict[str, float]]:
     """The class a detection is given (module docstring), and its votes among its track's
     sightings: class -> weight, summing to 1.
 
@@ -82,7 +86,10 @@ def class_vote(class_name: str, class_share: float, height_m: float, heights: di
     several unsure ones still add up to the label the detector keeps giving. A class with no known
     height: the label, its whole vote. plane_share: the cloud's largest plane share above the belt
     (app.cloud_shape), or a function returning it (called only where ``class_name`` is one of
-    ``curved`` and its height fits)."""
+    ``curved`` and its height fits). binned: the classes the cell has bins for (None: every class);
+    a label of another class is ``fallback``, its whole vote."""
+    if binned is not None and class_name not in binned:
+        return fallback, {fallback: 1.0}
     if class_name not in heights:
         return class_name, {class_name: 1.0}
     lo, hi = heights[class_name]
