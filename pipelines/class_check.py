@@ -13,8 +13,9 @@ otherwise, in a cell with ``other`` bins, the object is ``other``. A track's cla
 voted over its sightings (:func:`class_vote`): a misfit height or shape votes wholly ``other``; a
 fitting one splits its vote between the label (its class share) and ``other`` (the rest). A label
 of a class the cell has no bin for (a mug the detector calls box, in a cell sorting ducks) votes
-wholly ``other``, where that object is sent: such votes outweighed by one unsure duck label sent
-a mug to the duck bin.
+``other``, where that object is sent, with its class share (the rest of the detector's belief is
+spread over classes it does not name): ignored, two sure box labels of a mug lost to one unsure
+duck label; given a whole vote, one unsure box label of a duck outweighed a sure duck label.
 
 The duck stands 7.1-9.5 cm upright, 5.4-7.2 cm on its side and up to 10.9 cm tilted; a yellow
 brick the detector calls duck stands 4.7-6.4 cm, so height alone cannot tell a lying duck from
@@ -77,7 +78,7 @@ def class_vote(class_name: str, class_share: float, height_m: float, heights: di
                plane_share=None, curved: frozenset[str] = frozenset(),
                binned: frozenset[str] | None = None) -> tuple[str, dict[str, float]]:
     """The class a detection is given (module docstring), and its votes among its track's
-    sightings: class -> weight, summing to 1.
+    sightings: class -> weight, summing to 1 (to the class share for a label with no bin).
 
     The object's height or shape does not fit the label's class: ``fallback``, its whole vote
     (what the object measures). Height and shape fit: the label when its class share reaches
@@ -87,19 +88,19 @@ def class_vote(class_name: str, class_share: float, height_m: float, heights: di
     height: the label, its whole vote. plane_share: the cloud's largest plane share above the belt
     (app.cloud_shape), or a function returning it (called only where ``class_name`` is one of
     ``curved`` and its height fits). binned: the classes the cell has bins for (None: every class);
-    a label of another class is ``fallback``, its whole vote."""
+    a label of another class is ``fallback``, voted with the label's class share."""
+    share = min(max(float(class_share), 0.0), 1.0)
     if binned is not None and class_name not in binned:
-        return fallback, {fallback: 1.0}
+        return fallback, {fallback: share}
     if class_name not in heights:
         return class_name, {class_name: 1.0}
     lo, hi = heights[class_name]
     measured = lo - HEIGHT_TOLERANCE_M <= height_m <= hi + HEIGHT_TOLERANCE_M
     if measured and class_name in curved and plane_share is not None:
-        share = plane_share() if callable(plane_share) else plane_share
-        measured = share <= CURVED_CLOUD_SHARE
+        plane = plane_share() if callable(plane_share) else plane_share
+        measured = plane <= CURVED_CLOUD_SHARE
     if not measured or class_name == fallback:
         return fallback, {fallback: 1.0}
-    share = min(max(float(class_share), 0.0), 1.0)
     return (class_name if share >= MIN_CLASS_SHARE else fallback), {class_name: share, fallback: 1.0 - share}
 
 

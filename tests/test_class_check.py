@@ -130,20 +130,26 @@ def test_a_fitting_label_splits_its_vote_a_misfit_votes_wholly_for_the_fallback(
     assert track_class([0.3, 0.4]) == "other"
 
 
-def test_a_label_the_cell_has_no_bin_for_votes_wholly_for_the_fallback():
-    """A mug labelled box twice, then duck unsurely, in a cell with duck and other bins: the box
-    labels are other votes, so the track goes to the other bin, not the duck's."""
+def test_a_label_the_cell_has_no_bin_for_votes_for_the_fallback_with_its_share():
+    """In a cell with duck and other bins: a mug labelled box twice, then duck unsurely, goes to
+    the other bin (the box labels are other votes); a duck labelled box unsurely, then duck
+    surely, goes to the duck bin (the unsure box label votes no more than its share)."""
     from pipelines.tracks import TrackBook
     from tests.test_tracks import DIRECTION, seen
 
     heights, binned = {"duck": (0.077, 0.102)}, frozenset({"duck", "other"})
-    assert class_vote("box", 0.94, 0.096, heights, "other", binned=binned) == ("other", {"other": 1.0})
+    assert class_vote("box", 0.94, 0.096, heights, "other", binned=binned) == ("other", {"other": 0.94})
     assert class_vote("box", 0.94, 0.096, heights, "other") == ("box", {"box": 1.0})  # every class binned
     assert class_vote("duck", 0.99, 0.085, heights, "other", binned=binned)[0] == "duck"
-    book = TrackBook(DIRECTION)
-    for k, (label, share) in enumerate([("box", 0.94), ("box", 0.94), ("duck", 0.56)]):
-        cls, votes = class_vote(label, share, 0.09, heights, "other", binned=binned)
-        sighting = seen(1.0, 0.1 * k, cls=cls)
-        book.update([type("Voted", (), {**sighting._asdict(), "votes": votes})()], travel_m=0.1 * k)
-    assert len(book.tracks) == 1
-    assert book.tracks[0].class_among(binned) == "other"
+
+    def track_class(sightings) -> str:
+        book = TrackBook(DIRECTION)
+        for k, (label, share) in enumerate(sightings):
+            cls, votes = class_vote(label, share, 0.09, heights, "other", binned=binned)
+            sighting = seen(1.0, 0.1 * k, cls=cls)
+            book.update([type("Voted", (), {**sighting._asdict(), "votes": votes})()], travel_m=0.1 * k)
+        assert len(book.tracks) == 1
+        return book.tracks[0].class_among(binned)
+
+    assert track_class([("box", 0.94), ("box", 0.94), ("duck", 0.56)]) == "other"
+    assert track_class([("box", 0.59), ("duck", 0.986)]) == "duck"
