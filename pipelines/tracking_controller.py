@@ -13,7 +13,9 @@ Each cycle, from wherever the arm is (at a bin after a release, or waiting at ho
    ``approach_height_m``, all moving with the belt; the grasp is checked by the finger opening.
 5. **Keep up**: with the object up, if another object would leave the reachable window before
    the arm is back for it, the belt stops (and runs again after the next lift); a cell that
-   keeps up with its arrivals never stops it (pipelines/belt_window.py).
+   keeps up with its arrivals never stops it (pipelines/belt_window.py). Where no track can be
+   caught on the running belt but one could on a standing belt (its follow would end past its
+   window's end: the return took longer than its running mean), the belt stops for it.
 6. **Carry**: a Ruckig move from the moving lift to rest over the bin of the detected class
    (kept high while over the belt, else through a stop and the carry path of the stop-and-go
    cycle); release; no return home while there is a next object to intercept. Where the camera
@@ -93,6 +95,9 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         if plan is not None and cell.belt_running and self._endangered(plan[5] - cell.time_s, passed_over=plan[0]):
             cell.belt_stop()  # one passed over would leave its window before this pick's lift: stop, plan again
             plan = self._choose()
+        if plan is None and cell.belt_running and self._choose(belt_stopped=True) is not None:
+            cell.belt_stop()  # one the running belt would carry out of reach before a follow could end
+            plan = self._choose()
         if plan is None and not cell.belt_running:
             cell.belt_start()  # nothing left to catch up with
         if plan is None:
@@ -131,13 +136,14 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         self.at_home, self.arm_in_view = True, False
 
     # -- choosing and planning ------------------------------------------------------------------
-    def _choose(self):
+    def _choose(self, belt_stopped: bool = False):
         """(track, attempt, clock, T_belt_grasp, intercept path, arrival) for the first track the arm
-        can catch in time, most downstream first; None when there is none."""
+        can catch in time, most downstream first; None when there is none. ``belt_stopped``: as if
+        the belt stood from now on (whether stopping it would let the arm catch one)."""
         cell, g = self.cell, self.scenario.grasp
         now = cell.time_s
         travel, speed = cell.encoder.read()
-        clock = BeltClock(now, travel, speed if cell.belt_running else 0.0)
+        clock = BeltClock(now, travel, speed if cell.belt_running and not belt_stopped else 0.0)
         belt = cell.belt
         q0, qd0 = self._state()
         follow_s = self._follow_s()
