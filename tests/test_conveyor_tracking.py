@@ -296,3 +296,46 @@ def test_the_fingers_narrow_for_the_next_object_only_once_the_released_one_has_d
         presets = [t for what, t in ctl.cell.log if what == "preset"]
         assert presets == [pytest.approx(preset_at, abs=1 / 240)], (released_at, opening)
         assert sum(n for what, n in ctl.cell.log if what == "follow") == 240
+
+
+def test_the_belt_stops_for_a_track_only_a_standing_belt_leaves_catchable():
+    """act(): no track can be caught on the running belt, one can on a standing belt (its follow
+    would end past its window's end): the belt stops and that track is picked. Where none can be
+    caught either way, the belt runs on."""
+    from pipelines.tracking_controller import TrackingController
+
+    class Cell:
+        def __init__(self):
+            self.belt_running, self.calls = True, []
+            self.encoder = type("Encoder", (), {"read": staticmethod(lambda: (1.0, 0.2))})()
+            self.belt = type("Belt", (), {"pick_point": np.zeros(3)})()
+
+        def belt_stop(self):
+            self.belt_running = False
+            self.calls.append("stop")
+
+        def belt_start(self):
+            self.belt_running = True
+            self.calls.append("start")
+
+        def wait(self, steps):
+            self.calls.append("wait")
+
+    for catchable_standing in (True, False):
+        ctl = TrackingController.__new__(TrackingController)
+        ctl.cell = cell = Cell()
+        ctl.arm_in_view, ctl.view_changed, ctl.frame_travel_m, ctl.at_home = True, False, 1.0, True
+        ctl.intercept_s = 1.0
+        ctl.tracks = type("Book", (), {"forget_passed": lambda *a: None})()
+        ctl.free_if_blocked = lambda: False
+        ctl._hold_the_line = lambda lead_s: None
+        plan = ("track", "attempt", None, None, None, 0.0)
+        ctl._choose = lambda belt_stopped=False: plan if catchable_standing and (
+            belt_stopped or not cell.belt_running) else None
+        picked = []
+        ctl._pick = lambda *p: picked.append(p)
+        ctl.act()
+        if catchable_standing:
+            assert cell.calls == ["stop"] and picked == [plan] and not cell.belt_running
+        else:
+            assert cell.calls == ["wait"] and picked == [] and cell.belt_running
