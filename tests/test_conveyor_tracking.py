@@ -321,7 +321,7 @@ def test_the_belt_stops_for_a_track_only_a_standing_belt_leaves_catchable():
         def wait(self, steps):
             self.calls.append("wait")
 
-    for catchable_standing in (True, False):
+    def act(catchable_standing: bool):
         ctl = TrackingController.__new__(TrackingController)
         ctl.cell = cell = Cell()
         ctl.arm_in_view, ctl.view_changed, ctl.frame_travel_m, ctl.at_home = True, False, 1.0, True
@@ -329,13 +329,15 @@ def test_the_belt_stops_for_a_track_only_a_standing_belt_leaves_catchable():
         ctl.tracks = type("Book", (), {"forget_passed": lambda *a: None})()
         ctl.free_if_blocked = lambda: False
         ctl._hold_the_line = lambda lead_s: None
-        plan = ("track", "attempt", None, None, None, 0.0)
         ctl._choose = lambda belt_stopped=False: plan if catchable_standing and (
             belt_stopped or not cell.belt_running) else None
         picked = []
         ctl._pick = lambda *p: picked.append(p)
         ctl.act()
-        if catchable_standing:
-            assert cell.calls == ["stop"] and picked == [plan] and not cell.belt_running
-        else:
-            assert cell.calls == ["wait"] and picked == [] and cell.belt_running
+        return cell, picked
+
+    plan = ("track", "attempt", None, None, None, 0.0)
+    cell, picked = act(catchable_standing=True)
+    assert cell.calls == ["stop"] and picked == [plan] and not cell.belt_running
+    cell, picked = act(catchable_standing=False)
+    assert cell.calls == ["wait"] and picked == [] and cell.belt_running
