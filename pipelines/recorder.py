@@ -255,6 +255,13 @@ class EpisodeRecorder:
                 self.rerun.outcome(self.sim_s(self.line), rec)
         self._report_progress()
 
+    def lifted_along(self, body: int) -> None:
+        """An object found in a bin with no attempt of its own (lifted with another object in one
+        grasp, or knocked in): placed, in whichever bin the scorer finds it."""
+        rec = self.row(body)
+        rec.outcome, rec.reason = "placed", "in a bin without an attempt of its own"
+        self._report_progress()
+
     def missed(self, body: int, reason: str) -> None:
         """An object the line saw leave the reachable window (or left on the belt at the end)."""
         rec = self.row(body)

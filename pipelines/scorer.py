@@ -77,6 +77,13 @@ class Scorer:
         rec.outcome = "placed" if bin_name else "dropped"
         rec.correct = bool(bin_name) and self.bins[bin_name].class_name == rec.true_class
 
+    def in_bins_unrecorded(self, rows: dict[int, PickRecord]) -> list[int]:
+        """Objects lying in a bin with no row in ``rows`` (serial -> record): lifted into it with
+        another object in one grasp (or knocked in), never attempted themselves; in body order."""
+        with self.truth():
+            return [body for body in sorted(self.objects) if self.serial(body) not in rows
+                    and any(b.contains(self.object_pose(body)[:3, 3]) for b in self.bins.values())]
+
     def score_bins(self, rows: dict[int, PickRecord]) -> None:
         """Read the bins at the end (``rows``: serial -> record): an object counts where it finally
         lies, or in the bin it was carried away in by a bin change."""

@@ -341,3 +341,16 @@ def test_the_belt_stops_for_a_track_only_a_standing_belt_leaves_catchable():
     assert cell.calls == ["stop"] and picked == [plan] and not cell.belt_running
     cell, picked = act(catchable_standing=False)
     assert cell.calls == ["wait"] and picked == [] and cell.belt_running
+
+
+def test_an_object_in_a_bin_without_a_row_is_found_for_the_scorer(short):
+    """An object that reached a bin with no attempt of its own (lifted with a neighbour in one
+    grasp) is found, to be scored where it lies; one with a row, or one on the belt, is not."""
+    with belt_line.BeltLine(short.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
+        bin_geometry = next(iter(line.bins.values()))
+        in_bin = line.spawn("box", np.asarray(bin_geometry.centre_xy_m), bottom_z=0.05).body
+        on_belt = line.spawn("box", line.conveyor.pick_point[:2]).body
+        line.step(240)
+        assert line.in_bins_unrecorded({}) == [in_bin]
+        assert line.in_bins_unrecorded({line.serial(in_bin): None}) == []
+        assert on_belt in line.on_belt()
