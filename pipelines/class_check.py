@@ -26,6 +26,8 @@ duck's points, upright or lying (330 detections), 0.43-0.63 of a brick's labelle
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import numpy as np
 
 from app.cloud_shape import largest_plane_share
@@ -76,7 +78,7 @@ def curved_classes(classes, models=()) -> frozenset[str]:
 
 def class_vote(class_name: str, class_share: float, height_m: float, heights: dict, fallback: str,
                plane_share=None, curved: frozenset[str] = frozenset(),
-               binned: frozenset[str] | None = None) -> tuple[str, dict[str, float]]:
+               binned: Collection[str] | None = None) -> tuple[str, dict[str, float]]:
     """The class a detection is given (module docstring), and its votes among its track's
     sightings: class -> weight, summing to 1 (to the class share for a label with no bin).
 

@@ -136,7 +136,7 @@ class LineController:
         belt = self.cell.belt_top_z
         return class_vote(obj.class_name, obj.class_share, obj.grasp.top_z_m - belt, self.heights, OTHER,
                              plane_share=lambda: cloud_plane_share(obj.points_base, belt), curved=self.curved,
-                             binned=frozenset(self.sorted_classes))
+                             binned=self.sorted_classes)
 
     def _plans_on_cloud(self, class_name: str) -> bool:
         """Whether an object detected as ``class_name`` gets grasps planned on its cloud: all but

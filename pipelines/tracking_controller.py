@@ -95,9 +95,10 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
         if plan is not None and cell.belt_running and self._endangered(plan[5] - cell.time_s, passed_over=plan[0]):
             cell.belt_stop()  # one passed over would leave its window before this pick's lift: stop, plan again
             plan = self._choose()
-        if plan is None and cell.belt_running and self._choose(belt_stopped=True) is not None:
-            cell.belt_stop()  # one the running belt would carry out of reach before a follow could end
-            plan = self._choose()
+        if plan is None and cell.belt_running:
+            plan = self._choose(belt_stopped=True)  # as planned now on the belt stopped at once
+            if plan is not None:
+                cell.belt_stop()  # one the running belt would carry out of reach before a follow could end
         if plan is None and not cell.belt_running:
             cell.belt_start()  # nothing left to catch up with
         if plan is None:
