@@ -87,6 +87,7 @@ class BeltLine(GroundTruth, Scorer, World):
         self.fused = 0  # objects fused to their bin so far
         self.serials: dict[int, int] = {}
         self.serials_seen: list[int] = []
+        self.by_serial: list = []  # what each spawn made, in spawn order (serial -> object)
         self.spawned: list = []
         self.entered_view_s: dict[int, float] = {}  # body -> when it first came into the camera's view
         self.grasped: int | None = None  # the body between the fingers at the last close (scorer)
@@ -160,6 +161,7 @@ class BeltLine(GroundTruth, Scorer, World):
         self.serials[obj.body] = len(self.serials_seen)  # ids of removed bodies are reused
         self.fed_s[len(self.serials_seen)] = self.time_s
         self.serials_seen.append(obj.body)
+        self.by_serial.append(obj)
         return obj
 
     def serial(self, body: int) -> int:

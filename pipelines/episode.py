@@ -137,8 +137,8 @@ class Episode:
         if not stopped:
             for body in line.on_belt():  # still on the belt at the time limit
                 log.missed(body, "time limit")
-        for body in line.in_bins_unrecorded(log.rows):
-            log.lifted_along(body)
+        for serial in line.in_bins_unrecorded(log.rows):
+            log.lifted_along(serial)
         line.score_bins(log.rows)
         if stopped:
             data = {**log.snapshot(line, final=True), "interrupted": stopped}

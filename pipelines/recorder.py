@@ -182,11 +182,15 @@ class EpisodeRecorder:
 
     def row(self, body: int) -> PickRecord:
         """The row of the object that is ``body`` now, created on first use."""
-        key = self.line.serial(body)
-        if key not in self.rows:
-            self.rows[key] = self.line.record(len(self.picks), body)
-            self.picks.append(self.rows[key])
-        return self.rows[key]
+        return self.row_of_serial(self.line.serial(body), body)
+
+    def row_of_serial(self, serial: int, body: int | None = None) -> PickRecord:
+        """The row of the object of spawn ``serial``, created on first use."""
+        if serial not in self.rows:
+            self.rows[serial] = (self.line.record(len(self.picks), body, serial=serial) if body is None
+                                 else self.line.record(len(self.picks), body))
+            self.picks.append(self.rows[serial])
+        return self.rows[serial]
 
     def attempt(self, att: Attempt) -> None:
         """An attempt the controller finished: annotated by the scorer, folded into its object's
@@ -255,10 +259,11 @@ class EpisodeRecorder:
                 self.rerun.outcome(self.sim_s(self.line), rec)
         self._report_progress()
 
-    def lifted_along(self, body: int) -> None:
-        """An object found in a bin with no attempt of its own (lifted with another object in one
-        grasp, or knocked in): placed, in whichever bin the scorer finds it."""
-        rec = self.row(body)
+    def lifted_along(self, serial: int) -> None:
+        """The object of spawn ``serial``, found in a bin with no attempt of its own (lifted with
+        another object in one grasp, or knocked in): placed, in whichever bin the scorer finds it
+        (or carried it away in by a bin change)."""
+        rec = self.row_of_serial(serial)
         rec.outcome, rec.reason = "placed", "in a bin without an attempt of its own"
         self._report_progress()
 

@@ -50,12 +50,17 @@ class Scorer:
         obj = self._spawned(body)
         return obj.class_name if obj is not None else ""
 
-    def record(self, index: int, body: int, **fields) -> PickRecord:
-        """A row for ``body`` with its true class and model."""
-        obj = self._spawned(body)
+    def record(self, index: int, body: int, serial: int | None = None, **fields) -> PickRecord:
+        """A row for ``body`` with its true class and model; ``serial``: the object of that spawn
+        (its body id may belong to a later object by now)."""
+        known = serial is not None and 0 <= serial < len(self.by_serial)
+        obj = self.by_serial[serial] if known else self._spawned(body)
+        if obj is not None:
+            body = obj.body
+        serial = self.serial(body) if serial is None else serial
         return PickRecord(index=index, body=body, true_class=obj.class_name if obj is not None else "",
                           model=(obj.model or "") if obj is not None else "",
-                          fed_s_sim=self.fed_s.get(self.serial(body), float("nan")), **fields)
+                          fed_s_sim=self.fed_s.get(serial, float("nan")), **fields)
 
     def grasp_error_m(self, body: int, T_base_tcp: np.ndarray) -> float:
         """Horizontal distance [m] of a grasp from the body's centre."""
@@ -78,11 +83,13 @@ class Scorer:
         rec.correct = bool(bin_name) and self.bins[bin_name].class_name == rec.true_class
 
     def in_bins_unrecorded(self, rows: dict[int, PickRecord]) -> list[int]:
-        """Objects lying in a bin with no row in ``rows`` (serial -> record): lifted into it with
-        another object in one grasp (or knocked in), never attempted themselves; in body order."""
+        """The serials of objects in a bin with no row in ``rows`` (serial -> record): lifted into
+        it with another object in one grasp (or knocked in), never attempted themselves; lying in
+        a bin now, or carried away in one by a bin change; in spawn order."""
         with self.truth():
-            return [body for body in sorted(self.objects) if self.serial(body) not in rows
-                    and any(b.contains(self.object_pose(body)[:3, 3]) for b in self.bins.values())]
+            lying = {self.serial(body) for body in self.objects
+                     if any(b.contains(self.object_pose(body)[:3, 3]) for b in self.bins.values())}
+        return sorted((lying | set(self.emptied)) - set(rows))
 
     def score_bins(self, rows: dict[int, PickRecord]) -> None:
         """Read the bins at the end (``rows``: serial -> record): an object counts where it finally

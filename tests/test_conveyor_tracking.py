@@ -345,12 +345,23 @@ def test_the_belt_stops_for_a_track_only_a_standing_belt_leaves_catchable():
 
 def test_an_object_in_a_bin_without_a_row_is_found_for_the_scorer(short):
     """An object that reached a bin with no attempt of its own (lifted with a neighbour in one
-    grasp) is found, to be scored where it lies; one with a row, or one on the belt, is not."""
+    grasp) is found, to be scored where it lies, or in the bin a change carried it away in, by
+    its spawn (its body id reused by a later object); one with a row, or one on the belt, is not."""
     with belt_line.BeltLine(short.cell, np.random.default_rng(0), [], 0.5, "tracking") as line:
-        bin_geometry = next(iter(line.bins.values()))
+        name, bin_geometry = next(iter(line.bins.items()))
         in_bin = line.spawn("box", np.asarray(bin_geometry.centre_xy_m), bottom_z=0.05).body
         on_belt = line.spawn("box", line.conveyor.pick_point[:2]).body
         line.step(240)
-        assert line.in_bins_unrecorded({}) == [in_bin]
-        assert line.in_bins_unrecorded({line.serial(in_bin): None}) == []
+        serial = line.serial(in_bin)
+        assert line.in_bins_unrecorded({}) == [serial]
+        assert line.in_bins_unrecorded({serial: None}) == []
         assert on_belt in line.on_belt()
+        line.request_bin_change(name)
+        line.step(int(np.ceil(short.bins.changeover_s / line.config.time_step_s)) + 2)
+        assert in_bin not in line.objects and line.emptied == {serial: name}
+        later = line.spawn("cylinder", line.conveyor.pick_point[:2] + np.array([0.0, -0.3]))
+        assert later.body == in_bin  # the removed box's id, now a cylinder's
+        assert line.in_bins_unrecorded({}) == [serial]
+        row = line.record(0, later.body, serial=serial)
+        assert (row.body, row.true_class) == (in_bin, "box")
+        assert line.record(1, later.body).true_class == "cylinder"
