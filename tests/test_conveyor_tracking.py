@@ -365,3 +365,51 @@ def test_an_object_in_a_bin_without_a_row_is_found_for_the_scorer(short):
         row = line.record(0, later.body, serial=serial)
         assert (row.body, row.true_class) == (in_bin, "box")
         assert line.record(1, later.body).true_class == "cylinder"
+
+
+def test_an_intercept_from_a_bin_passes_the_belt_edge_faster_where_that_path_stays_high():
+    """The intercept tries the waypoint beside the belt at the faster pass first, then the usual
+    one, then the target's arm shape; a way whose path sweeps low over the belt or into the
+    scenery is passed over."""
+    from pipelines.carry_motion import CLEAR_SPEED_SHARE, ONTO_BELT_SPEED_SHARES, CarryMotion
+    from pipelines.tracking_controller import TrackingController
+
+    v = np.radians([175.0, 175.0, 175.0, 250.0, 250.0, 360.0])
+    motion = CarryMotion(type("Cell", (), {"time_step_s": 1 / 240})(), axis_limits(v, 0.25, 0.08))
+    q_a, q_b = np.zeros(6), np.radians([10.0, 2.0, -3.0, 0.0, 1.0, 0.0])
+    usual = motion.pass_speed(q_a, q_b, 1.0)
+    np.testing.assert_allclose(motion.pass_speed(q_a, q_b, 1.0, 2.5), usual * 2.5 / CLEAR_SPEED_SHARE)
+    assert np.all(np.abs(motion.pass_speed(q_a, 100 * q_b, 0.1, 2.5)) <= 0.9 * v + 1e-12)
+    assert ONTO_BELT_SPEED_SHARES[0] > CLEAR_SPEED_SHARE == ONTO_BELT_SPEED_SHARES[-1]
+
+    tried = []
+
+    class Motion:
+        def beside_belt(self, q_from, q_to, share=CLEAR_SPEED_SHARE):
+            return ("beside", share)
+
+        def reshaped(self, q_from, q_to):
+            return ("reshaped", None)
+
+        def collides(self, path):
+            return path == ("beside", CLEAR_SPEED_SHARE)
+
+        def stays_high(self, path, min_z):
+            return path != ("beside", ONTO_BELT_SPEED_SHARES[0])
+
+    class Sync:
+        def intercept(self, q0, qd0, now, T_belt, clock, height, q_seed, earliest, via):
+            way = via(np.zeros(6))
+            tried.append(way)
+            return way, now + 1.0, np.zeros(6)
+
+    class Chain:
+        @staticmethod
+        def forward(q):
+            return np.eye(4)
+
+    ctl = TrackingController.__new__(TrackingController)
+    ctl.cell, ctl.motion, ctl.sync = type("Cell", (), {"chain": Chain()})(), Motion(), Sync()
+    plan = ctl._intercept_path(np.zeros(6), np.zeros(6), 0.0, None, None, 0.1, None, 0.0)
+    assert tried == [("beside", share) for share in ONTO_BELT_SPEED_SHARES] + [("reshaped", None)]
+    assert plan[0] == ("reshaped", None)
