@@ -20,9 +20,6 @@ CARRY_DIP_M = 0.02  # a carry may lower the TCP this much below the lift while o
 # The carry passes the belt's edge at this share of the mean speed the rest of it needs: a
 # faster pass lowers the object more before it is clear.
 CLEAR_SPEED_SHARE = 1.5
-# A move onto the belt from off it (the intercept from a bin) passes the belt's edge faster, at
-# this share, where that path stays clear and high: it has no held object to lower.
-ONTO_BELT_SPEED_SHARES = (2.5, CLEAR_SPEED_SHARE)
 HIGH_CHECK_STRIDE = 4  # a path's TCP height over the belt checked every this many samples
 # A joint-space move between the bins and the belt is not straight in space: swinging from a low,
 # far drop towards the belt, the forearm can sweep into the belt's frame and stay pinned there
@@ -122,11 +119,10 @@ class CarryMotion:
         q[0] = q_from[0]
         return q, np.zeros_like(q)
 
-    def beside_belt(self, q_from, q_to, share: float = CLEAR_SPEED_SHARE):
+    def beside_belt(self, q_from, q_to):
         """A waypoint for moves onto the belt from off it: ``q_to`` with axis 1 turned back towards
         ``q_from`` until the TCP is CARRY_BELT_MARGIN_M off the belt, at ``q_to``'s height, passed
-        at ``share`` of the mean speed the rest needs; None when ``q_from`` already has the TCP
-        over the belt."""
+        at the speed the rest needs; None when ``q_from`` already has the TCP over the belt."""
         q_clear = self.off_belt(q_to, q_from[0] - q_to[0])
         if q_clear is None or self.cell.belt.over(self.cell.chain.forward(q_from)[:3, 3], CARRY_BELT_MARGIN_M):
             return None
@@ -135,7 +131,7 @@ class CarryMotion:
                                   self.cell.time_step_s)
         except MotionPlanningError:
             return None
-        return q_clear, self.pass_speed(q_clear, q_to, rest.duration_s, share)
+        return q_clear, self.pass_speed(q_clear, q_to, rest.duration_s)
 
     def off_belt(self, q, turn: float, margin_m: float = CARRY_BELT_MARGIN_M):
         """``q`` with axis 1 turned by the smallest part of ``turn`` that takes the TCP ``margin_m``
@@ -147,8 +143,8 @@ class CarryMotion:
                 return trial
         return None
 
-    def pass_speed(self, q_a, q_b, duration_s: float, share: float = CLEAR_SPEED_SHARE) -> np.ndarray:
-        return np.clip(share * (q_b - q_a) / max(duration_s, self.cell.time_step_s),
+    def pass_speed(self, q_a, q_b, duration_s: float) -> np.ndarray:
+        return np.clip(CLEAR_SPEED_SHARE * (q_b - q_a) / max(duration_s, self.cell.time_step_s),
                        -0.9 * self.limits[0], 0.9 * self.limits[0])
 
     def stays_high(self, path, min_z_m: float) -> bool:

@@ -35,7 +35,7 @@ import numpy as np
 
 from pipelines.belt_sync import BeltClock, BeltSync
 from pipelines.belt_window import BeltWindow
-from pipelines.carry_motion import CARRY_DIP_M, ONTO_BELT_SPEED_SHARES
+from pipelines.carry_motion import CARRY_DIP_M
 from pipelines.carry_watch import CarryWatch
 from pipelines.pick_controller import ZONE_AHEAD_M, ZONE_BEHIND_M, LineController
 
@@ -178,29 +178,23 @@ class TrackingController(CarryWatch, BeltWindow, LineController):
             else:
                 continue  # upstream of the zone on a belt that stands: it comes no nearer
             height = self._approach_height(track.grasp, Tg)
-            plan = self._intercept_path(q0, qd0, now, T_belt, clock, height, q_above, earliest)
+            plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest,
+                                       via=lambda q1, q0=q0: self.motion.beside_belt(q0, q1))
+            if plan is not None and self.motion.collides(plan[0]):
+                # Through the target's arm shape instead (pipelines/carry_motion.py).
+                plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest,
+                                           via=lambda q1, q0=q0: self.motion.reshaped(q0, q1))
+                if plan is not None and self.motion.collides(plan[0]):
+                    plan = None
             if plan is None:
                 continue
             path, t_arrive, q1 = plan
+            if not self.motion.stays_high(path, cell.chain.forward(q1)[2, 3] - CARRY_DIP_M):
+                continue
             end = self.sync.pose_at(T_belt, clock, t_arrive + follow_s)
             if belt.along(end[:3, 3]) > limit:
                 continue
             return track, att, clock, T_belt, path, t_arrive
-        return None
-
-    def _intercept_path(self, q0, qd0, now, T_belt, clock, height, q_above, earliest):
-        """The intercept (BeltSync.intercept) by the first way that keeps clear of the scenery
-        and high over the belt: through the waypoint beside the belt passed at each of
-        ONTO_BELT_SPEED_SHARES in turn (straight where the arm is over the belt already), else
-        through the target's arm shape (pipelines/carry_motion.py); None when none does."""
-        cell, motion = self.cell, self.motion
-        ways = [lambda q1, share=share: motion.beside_belt(q0, q1, share) for share in ONTO_BELT_SPEED_SHARES]
-        for via in (*ways, lambda q1: motion.reshaped(q0, q1)):
-            plan = self.sync.intercept(q0, qd0, now, T_belt, clock, height, q_above, earliest, via=via)
-            if plan is None or motion.collides(plan[0]):
-                continue
-            if motion.stays_high(plan[0], cell.chain.forward(plan[2])[2, 3] - CARRY_DIP_M):
-                return plan
         return None
 
     def _retry_blind(self, track, travel_m: float) -> bool:
