@@ -14,7 +14,9 @@ def register(sub) -> None:
         "or the cell places slower than 98 % of the arrivals; prints per mode the highest sustainable arrival rate "
         "and its placed-per-hour pace, and writes a plot (docs/episodes.md, Throughput).")
     p.add_argument("--scenario", default="default", metavar="NAME|FILE", help="(default %(default)s)")
-    p.add_argument("--objects", type=int, default=30, help="objects per episode (default %(default)s)")
+    p.add_argument("--objects", type=int, default=30,
+                   help="objects per episode (default %(default)s; with fewer, one late pick and the "
+                        "first and last objects' waits weigh more on the pace: 60 measures the steady state)")
     p.add_argument("--seeds", type=int, default=1, help="episodes per rate, seeds 0.. (default %(default)s)")
     p.add_argument("--rates", metavar="R,R,...", help="arrival rates to try, objects/h, ascending "
                    "(default 400,600,800,1000,1100,...,2000)")
