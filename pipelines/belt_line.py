@@ -86,7 +86,6 @@ class BeltLine(GroundTruth, Scorer, World):
         self._settling: dict[int, int] = {}  # binned, not yet fused -> checks in a row it was at rest
         self.fused = 0  # objects fused to their bin so far
         self.serials: dict[int, int] = {}
-        self.serials_seen: list[int] = []
         self.by_serial: list = []  # what each spawn made, in spawn order (serial -> object)
         self.spawned: list = []
         self.entered_view_s: dict[int, float] = {}  # body -> when it first came into the camera's view
@@ -158,9 +157,8 @@ class BeltLine(GroundTruth, Scorer, World):
     def spawn(self, *args, **kwargs):
         with self.truth():
             obj = super().spawn(*args, **kwargs)
-        self.serials[obj.body] = len(self.serials_seen)  # ids of removed bodies are reused
-        self.fed_s[len(self.serials_seen)] = self.time_s
-        self.serials_seen.append(obj.body)
+        self.serials[obj.body] = len(self.by_serial)  # ids of removed bodies are reused
+        self.fed_s[len(self.by_serial)] = self.time_s
         self.by_serial.append(obj)
         return obj
 

@@ -187,8 +187,7 @@ class EpisodeRecorder:
     def row_of_serial(self, serial: int, body: int | None = None) -> PickRecord:
         """The row of the object of spawn ``serial``, created on first use."""
         if serial not in self.rows:
-            self.rows[serial] = (self.line.record(len(self.picks), body, serial=serial) if body is None
-                                 else self.line.record(len(self.picks), body))
+            self.rows[serial] = self.line.record(len(self.picks), body, serial=serial)
             self.picks.append(self.rows[serial])
         return self.rows[serial]
 

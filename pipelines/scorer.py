@@ -50,7 +50,7 @@ class Scorer:
         obj = self._spawned(body)
         return obj.class_name if obj is not None else ""
 
-    def record(self, index: int, body: int, serial: int | None = None, **fields) -> PickRecord:
+    def record(self, index: int, body: int | None, serial: int | None = None, **fields) -> PickRecord:
         """A row for ``body`` with its true class and model; ``serial``: the object of that spawn
         (its body id may belong to a later object by now)."""
         known = serial is not None and 0 <= serial < len(self.by_serial)
